@@ -2,6 +2,7 @@
 
     python scripts/compare_edwl.py                 # the full comparison (about 30 min, 2 cores)
     python scripts/compare_edwl.py --stop 10       # shorter traffic runs
+    python scripts/compare_edwl.py --jitter --database DB --stop 30   # the CA's slowing on/off
 
 1. Builds (or reuses) the EDWL database of the road (orchestrator.studies.edwl).
 2. Single vehicles (truck, light truck, car) over the 5-span bridge: EDWL against their own
@@ -214,6 +215,56 @@ def traffic_runs(
     return histories
 
 
+def speed_jitter(database: Path, road: dict, args: argparse.Namespace) -> dict:
+    """EDWL error with and without the CA's random slowing, on the same traffic seed.
+
+    With p_slow = 0 free traffic keeps its speed (the grid's top speed) and its lane, so each
+    vehicle's EDWL loads are its own run's; with the default p_slow = 0.25 speeds change every
+    second and the trucks' slow body modes carry the speed history that EDWL cannot know.
+    The difference between the two errors is the share of EDWL's error due to speed changes.
+    """
+    out: dict = {"database": str(database), "road": road, "seed": args.seed, "stop": args.stop,
+                 "t_from": 10.0, "runs": {}}  # fmt: skip
+    for name, rho in SCENARIOS.items():
+        if rho not in args.rhos:
+            continue
+        for p_slow in (0.0, 0.25):
+            overrides = {"p_slow": p_slow}
+            slots = traffic_slots({**traffic_parameters(rho, args.seed), **overrides}, args.stop)
+            row = {}
+            for path, step in (("coupled", 1e-3), ("edwl", 5e-3)):
+                builder = traffic_system(f"{name}_p{p_slow:g}_{path}", rho=rho, seed=args.seed,
+                                         path=path, road=road, database=database,
+                                         stop=args.stop, step=step, n_slots=slots,
+                                         traffic_overrides=overrides)  # fmt: skip
+                times, data, wall = run(builder, step)
+                row[path] = {"wall_s": wall, "maxima": maxima(data, times, out["t_from"])}
+            c, e = row["coupled"]["maxima"], row["edwl"]["maxima"]
+            spans = [k for k in c if k.startswith("span[")]
+            row["w_mid_error"] = {
+                k: rel(e[k]["w_mid_max_abs"], c[k]["w_mid_max_abs"]) for k in spans
+            }
+            row["IM_difference"] = {k: e[k]["IM"] - c[k]["IM"] for k in spans}
+            out["runs"][f"{name} p_slow={p_slow:g}"] = row
+            worst = max(abs(v) for v in row["w_mid_error"].values())
+            print(f"{name} p_slow={p_slow:g}: worst EDWL error of max |w_mid| {worst:.2%}",
+                  flush=True)  # fmt: skip
+    return out
+
+
+def jitter_markdown(out: dict) -> str:
+    lines = ["# EDWL error and the CA's random slowing (scripts/compare_edwl.py --jitter)", "",
+             f"Database {out['database']}; traffic seed {out['seed']}; {out['stop']:g} s per "
+             f"run, maxima over t >= {out['t_from']:g} s; coupled at 1 ms, EDWL at 5 ms.", "",
+             "| traffic | EDWL error of max w_mid, spans 1-5 | IM difference, spans 1-5 |",
+             "|---|---|---|"]  # fmt: skip
+    for name, row in out["runs"].items():
+        err = ", ".join(f"{v:+.2%}" for v in row["w_mid_error"].values())
+        dim = ", ".join(f"{v:+.3f}" for v in row["IM_difference"].values())
+        lines.append(f"| {name} | {err} | {dim} |")
+    return "\n".join(lines) + "\n"
+
+
 def paper_side_by_side(out: dict) -> None:
     t = out["traffic"]
     if "smooth" not in t or "busy" not in t:
@@ -328,14 +379,26 @@ def main() -> None:
     parser.add_argument("--skip-single", action="store_true")
     parser.add_argument("--platoon-only", action="store_true", help="add the platoon runs only")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--jitter", action="store_true", help="only the EDWL error with and without CA slowing"
+    )
     args = parser.parse_args()
     args.rhos = [float(r) for r in args.rhos.split(",")]
     OUT.mkdir(parents=True, exist_ok=True)
     road = {"seed": args.road_seed, "roughness_mode": 2, "phi_n0_given": args.phi}
     database = args.database or REPO_ROOT / "results" / "edwl" / f"road-s{args.road_seed}-A.npz"
     started = time.perf_counter()
-    database = edwl.build_database(database, road, n_workers=args.workers, keep_cases=True)
+    if args.database is not None and args.database.is_file():
+        road = edwl.load_database(database).meta["road"]  # a given database, used as it is
+    else:
+        database = edwl.build_database(database, road, n_workers=args.workers, keep_cases=True)
     table = edwl.load_database(database)
+    if args.jitter:
+        jitter = speed_jitter(database, road, args)
+        (OUT / "jitter.json").write_text(json.dumps(jitter, indent=2, default=float))
+        (OUT / "jitter.md").write_text(jitter_markdown(jitter))
+        print(jitter_markdown(jitter))
+        return
     out: dict = {"road": road, "seed": args.seed, "stop": args.stop, "database": str(database),
                  "database_build_s": table.meta.get("build", {}).get("wall_time_s")}  # fmt: skip
     if args.platoon_only:

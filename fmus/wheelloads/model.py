@@ -242,6 +242,25 @@ class EdwlTable:
             self._combined[key] = np.stack([fz, fy])
         return self._combined[key]
 
+    def lift_off_share(self, vtype: int, scale: float, deck_length: float) -> float:
+        """Share of the table's on-deck samples where the scaled load would pull the wheel down.
+
+        A sample is one lane, entry, speed, wheel and grid position with the wheel on the deck
+        (0 <= x - offset <= ``deck_length``, m); it lifts off where static + D0 + s (D - D0)
+        < 0. Scaling is exact only for a wheel that stays on the road (the vehicles are linear
+        otherwise): where this share is not ~0, WheelLoads clips the load at zero and the
+        time-mean load of the wheel exceeds its weight, so EDWL is outside its validity there.
+        """
+        g = self.geometry[vtype]
+        fz = self._stacked(vtype, scale)[0]  # (lane, entry, speed, wheel, x)
+        on_deck = self.x[None, :] - g.offset[:, None]  # (wheel, x)
+        on_deck = (on_deck >= 0.0) & (on_deck <= deck_length)
+        if not on_deck.any():
+            return 0.0
+        lifted = (fz + g.static_load[:, None]) < 0.0
+        samples = on_deck.sum() * fz.shape[0] * fz.shape[1] * fz.shape[2]
+        return float((lifted & on_deck).sum() / samples)
+
     def dynamic(
         self,
         vtype: int,

@@ -14,12 +14,16 @@
    ``DURATION`` s on the 5-span bridge; recorded: Rd(t) = span[j].w_mid and Rs(t) = the static
    response to the static wheel loads, of every span;
 4. returned: the peaks per span (``impact.response_summary``), the first vertical frequency of
-   the bridge, the road level, and short histories for the figures.
+   the bridge, the road level, short histories for the figures, and on the EDWL path the share
+   of the scaled database where wheels would lift off (``edwl.lift_off_share``, per type too)
+   with an ``invalid_reason`` when it exceeds ``edwl.LIFT_OFF_LIMIT``: the linear scaling
+   holds only for wheels that stay on the road.
 """
 
 from __future__ import annotations
 
 import fcntl
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -34,7 +38,9 @@ DURATION = 40.0  # s of traffic per case (after the CA's own warm-up)
 STEP_EDWL = 5e-3  # s: the bridge is the only dynamic model (docs/traffic_on_bridge.md)
 STEP_COUPLED = 1e-3  # s: the vehicle–bridge loop
 HISTORY_POINTS = 400
-CACHE = REPO_ROOT / "build" / "edwl"
+#: where the databases are kept; VBI_EDWL_CACHE moves it (a benchmark's fresh cache, a shared disk
+#: for the workers of a remote cluster)
+CACHE = Path(os.environ.get("VBI_EDWL_CACHE", REPO_ROOT / "build" / "edwl"))
 
 
 def road_parameters(road_seed: int) -> dict[str, Any]:
@@ -60,11 +66,16 @@ def ensure_database(
 ) -> Path:
     """Build the replicate's database unless it exists (one builder at a time, file lock).
 
-    ``grid`` "full" is edwl's default speed grid and tyre entries, "quick" is ``edwl.QUICK``.
+    ``grid`` names one of ``edwl.GRIDS``: "full" (edwl's default speed grid and tyre
+    entries), "quick" (``edwl.QUICK``) or "one_speed" (tests).
     """
     from orchestrator.studies import edwl
+    from orchestrator.studies.study import StudyError
 
-    options = {"full": {}, "quick": edwl.QUICK}[grid]
+    if grid not in edwl.GRIDS:
+        raise StudyError(f"study: case option edwl_grid = {grid!r} is not one of "
+                         f"{sorted(edwl.GRIDS)}")  # fmt: skip
+    options = edwl.GRIDS[grid]
     out = database_path(road_seed, grid)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out.with_suffix(".lock"), "w") as lock:
@@ -150,6 +161,8 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
             for j in range(1, n_spans + 1)
         },
     }
+    if spec.path == "edwl":
+        result.update(_edwl_validity(database, scale))
     result["bridge.f1_vertical_hz"] = bridge_first_vertical_frequency()
     result["road.phi_n0"] = phi
     result["road.scale"] = scale
@@ -161,3 +174,21 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
         "road roughness capped at the top of class E (2.048e-3 m^3) where eq. 24 exceeds it",
     ]
     return result
+
+
+def _edwl_validity(database: Path, scale: float) -> dict[str, Any]:
+    """Lift-off shares of the scaled database and, above the limit, why the case is invalid."""
+    from orchestrator.studies import edwl
+
+    shares = edwl.lift_off_shares(database, scale)
+    out: dict[str, Any] = {"edwl.database": Path(database).name}
+    out.update({f"edwl.lift_off_share.{name}": v for name, v in shares.items()})
+    worst = max(shares, key=shares.__getitem__)
+    out["edwl.lift_off_share"] = shares[worst]
+    if shares[worst] > edwl.LIFT_OFF_LIMIT:
+        out["invalid_reason"] = (
+            f"EDWL outside its validity: scaled by {scale:.3g} from the class-A database, the "
+            f"{worst} wheels lift off in {shares[worst]:.1%} of the deck samples (clipped at "
+            "zero, so their mean load exceeds their weight); use --path coupled here"
+        )
+    return out

@@ -16,7 +16,8 @@ This file owns:
   (resumable, serial or on a Dask LocalCluster), assembled into one NPZ (``EdwlTable``);
   idempotent: returns at once when ``out`` exists with the same metadata;
 - ``load_database(path)``; ``road_phi`` and ``scale_for`` (WheelLoads' ``scale`` for a road of
-  another roughness); ``subset`` and ``QUICK`` (a coarser grid).
+  another roughness); ``lift_off_shares`` and ``LIFT_OFF_LIMIT`` (where that scaling stops being
+  valid); ``subset``, ``QUICK`` and ``GRIDS`` (coarser grids).
 
 docs/traffic_on_bridge.md gives the choices (approach length, step, speed grid) and their cost.
 """
@@ -545,9 +546,29 @@ def scale_for(road: dict[str, Any], database: str | Path | EdwlTable) -> float:
     return math.sqrt(road_phi(road) / road_phi(table.meta["road"]))
 
 
+#: share of a database's on-deck samples allowed to lift off under scaling (``lift_off_shares``)
+#: before a case is outside EDWL's validity: the scaling is exact only for wheels on the road
+LIFT_OFF_LIMIT = 1e-3
+
+
+def lift_off_shares(database: str | Path | EdwlTable, scale: float) -> dict[str, float]:
+    """Per type name: share of the scaled database's on-deck samples where a wheel lifts off.
+
+    ``EdwlTable.lift_off_share`` over the bridge the database was built on; above
+    ``LIFT_OFF_LIMIT`` the loads WheelLoads clips at zero are no longer the vehicle's.
+    """
+    table = database if isinstance(database, EdwlTable) else load_database(database)
+    deck = float(sum(table.meta["spans"]))
+    return {TYPE_NAMES[t]: table.lift_off_share(t, scale, deck) for t in table.types}
+
+
 #: a cheaper grid for quick studies: the CA's speeds from 15 m/s (below: linear to zero load at
 #: rest) and one tyre-path entry; docs/traffic_on_bridge.md gives its cost and its error
 QUICK = {"speeds": (15.0, 22.5, 30.0, 37.5), "tyre_seeds": (TYRE_SEEDS[0],)}
+#: the database grids a study can name (option ``edwl_grid``): "one_speed" is the cheapest
+#: database the traffic can use (every vehicle's loads from its 37.5 m/s run, scaled by speed
+#: below it), for end-to-end tests of the study, not for numbers
+GRIDS = {"full": {}, "quick": QUICK, "one_speed": {"speeds": (37.5,), "tyre_seeds": TYRE_SEEDS[:1]}}
 
 
 def subset(table: EdwlTable, speeds: tuple[float, ...], n_entries: int) -> EdwlTable:

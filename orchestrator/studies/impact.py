@@ -417,8 +417,9 @@ def tidy_table(records: Iterable[Mapping[str, Any]], governing: str = "static") 
     """One row per case and response location, from sweep records.
 
     Rows have ``location`` = ``span[j]`` for every span and ``governing`` for the governing
-    span of that case (``span`` then holds its number), with Rd, Rs (m), IM, and every other
-    scalar number of the case result as further columns (NaN where a case lacks it).
+    span of that case (``span`` then holds its number), with Rd, Rs (m), IM, every other
+    scalar number of the case result as further columns (NaN where a case lacks it), and
+    ``invalid_reason`` ("" for a case inside the case function's validity).
     """
     import pandas as pd
 
@@ -434,6 +435,7 @@ def tidy_table(records: Iterable[Mapping[str, Any]], governing: str = "static") 
             if isinstance(v, int | float) and not isinstance(v, bool) and not k.startswith("span[")
         }
         extras["wall_time_s"] = rec.get("meta", {}).get("wall_time_s", math.nan)
+        extras["invalid_reason"] = str(result.get("invalid_reason", ""))
         for s in spans:
             rows.append(
                 {

@@ -161,7 +161,11 @@ def fig16(a: Any, out: Path) -> Path | None:
     for key in (0.0, 0.03, 0.05):
         ax1.plot(paper_years, impact.PAPER_TABLE5[key], ls=":", lw=1, label=f"paper, alpha={key:g}")
     ax1.set_title(f"μ_t = IM_t / IM0 (ρ = {a.rho_ref:g}, IM0 = {a.im0:.4f})")
-    ax2.plot(years, t5["mean"], "o", label="ours, mean over α")
+    invalid = np.isin(years, list(t5.attrs.get("invalid_years", {})))
+    ax2.plot(years[~invalid], t5["mean"][~invalid], "o", label="ours, mean over α")
+    if invalid.any():
+        ax2.plot(years[invalid], t5["mean"][invalid], "x", color="red",
+                 label="ours, outside validity (not fitted)")  # fmt: skip
     ax2.plot(
         paper_years,
         impact.PAPER_TABLE5["mean"],
@@ -329,8 +333,28 @@ def _table5_html(a: Any) -> str:
             impact.PAPER_TABLE5[k][y - 1] if 1 <= y <= 20 else math.nan
             for k in (0.0, 0.03, 0.05, "mean")
         ]
-        rows.append([_Raw(str(y))] + [r[c] for c in cols] + paper)
-    return _table(header, rows)
+        invalid = y in t5.attrs.get("invalid_years", {})
+        year = f"{y} (outside validity, not fitted)" if invalid else str(y)
+        rows.append([_Raw(_e(year))] + [r[c] for c in cols] + paper)
+    return _table(header, rows) + _invalid_html(t5.attrs.get("invalid_years", {}))
+
+
+def _invalid_html(invalid: dict[int, str]) -> str:
+    """Why some years are outside the case function's validity (one line per distinct reason)."""
+    if not invalid:
+        return ""
+    by_reason: dict[str, list[int]] = {}
+    for year, why in invalid.items():
+        by_reason.setdefault(why.split(":")[0], []).append(year)
+    first = next(iter(invalid.values()))
+    items = "".join(
+        f"<li class='warn'>years {_e(', '.join(map(str, years)))}: {_e(reason)}</li>"
+        for reason, years in by_reason.items()
+    )
+    return (
+        f"<p>Years left out of the fit, their μ_t shown for completeness only:</p><ul>{items}"
+        f"</ul><p>First case's reason in full: {_e(first)}.</p>"
+    )
 
 
 def _codes_html(a: Any) -> str:

@@ -15,8 +15,10 @@ The case function contract (docs/study.md): ``fn(spec: CaseSpec, workdir: Path) 
 a pure function of ``spec`` that writes nothing that must survive (``workdir`` is scratch) and
 returns ``span[j].w_mid.max_abs`` and ``span[j].w_mid_static.max_abs`` (m) for every span j,
 optionally other scalar numbers (e.g. ``bridge.f1_vertical_hz``), ``bridge.spans_m`` (list of
-span lengths, m), ``assumptions`` (list of sentences for the report) and ``histories``
-(``{"t": [...], "span[j].w_mid": [...], ...}``, a few thousand samples at most).
+span lengths, m), ``assumptions`` (list of sentences for the report), ``histories``
+(``{"t": [...], "span[j].w_mid": [...], ...}``, a few thousand samples at most) and
+``invalid_reason`` (a sentence, when the case lies outside the case function's validity: its
+year is then left out of the μ_t fit, and the report says why).
 """
 
 from __future__ import annotations
@@ -216,9 +218,12 @@ class StudyGrid:
 
 
 #: the README's main job: a few years, one α, one ρ, two traffic seeds on one road (one EDWL
-#: database to build), the quick database grid and 30 s of traffic per case: ~7 min on 2 cores
+#: database to build), the quick database grid and 30 s of traffic per case. Years 1-10 lie
+#: inside the EDWL path's validity (four of them: enough for the fit), 15 and 20 beyond it
+#: (shown and flagged). Measured: 7.4 min on one 2-core machine, 27 min on a ~5x slower one
+#: (README), most of it the database, built once into build/edwl
 QUICK_GRID = StudyGrid(
-    years=(1, 5, 10, 15, 20),
+    years=(1, 4, 7, 10, 15, 20),
     alphas=(0.0,),
     rhos=(0.15,),
     seeds=(0, 1),
@@ -246,6 +251,23 @@ class Analysis:
     path_ref: str | None
     histories: dict[str, dict] = field(default_factory=dict)
     case_notes: list[str] = field(default_factory=list)
+
+
+def invalid_years(table: Any, rho: float, path: str) -> dict[int, str]:
+    """Years with a case outside the case function's validity, at ``rho`` and ``path``.
+
+    Returns ``{year: the first case's invalid_reason}``, ascending (empty when every case of
+    that ρ and path is valid).
+    """
+    if "invalid_reason" not in table:
+        return {}
+    rows = table[(table["location"] == "governing") & (table["path"] == path)]
+    rows = rows[np.isclose(rows["rho"].astype(float), float(rho))]
+    out: dict[int, str] = {}
+    for year, why in zip(rows["year"], rows["invalid_reason"], strict=True):
+        if isinstance(why, str) and why and int(year) not in out:
+            out[int(year)] = why
+    return dict(sorted(out.items()))
 
 
 def bridge_first_vertical_frequency() -> float:
@@ -323,10 +345,20 @@ def analyse(
     try:
         table5 = impact.mu_table(summary, im0)
         rho_ref, path_ref = table5.attrs["rho"], table5.attrs["path"]
-        fit = impact.fit_mu(table5.index.to_numpy(float), table5["mean"].to_numpy(float))
+        invalid = invalid_years(table, rho_ref, path_ref)
+        table5.attrs["invalid_years"] = invalid
+        valid = ~table5.index.isin(list(invalid))
         fit_note = (
             f"fit to the mean over α of μ_t per year at ρ = {rho_ref:g} "
             f"({path_ref}), unweighted as in the paper"
+        )
+        if invalid:
+            fit_note += (
+                f"; years {', '.join(map(str, invalid))} left out (cases outside the case "
+                "function's validity, see below)"
+            )
+        fit = impact.fit_mu(
+            table5.index.to_numpy(float)[valid], table5["mean"].to_numpy(float)[valid]
         )
     except (ValueError, RuntimeError) as exc:
         fit_note = f"no fit: {exc}"
@@ -340,6 +372,7 @@ def analyse(
         for key in (0.0, 0.03, 0.05, "mean"):
             label = f"paper alpha={key:g}" if key != "mean" else "paper mean"
             t5[label] = [paper[key][y - 1] if 1 <= y <= 20 else math.nan for y in t5.index]
+        t5["valid"] = ~t5.index.isin(list(table5.attrs.get("invalid_years", {})))
         t5.to_csv(tables / "table5.csv")
     import pandas as pd
 
@@ -581,7 +614,7 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="the README's quick study: years 1,5,10,15,20, alpha 0, rho 0.15, 2 seeds",
+        help="the README's quick study: years 1,4,7,10,15,20, alpha 0, rho 0.15, 2 seeds",
     )
     p.add_argument(
         "--years",
@@ -678,6 +711,10 @@ def run_command(args: argparse.Namespace) -> int:
     grid = grid_from_args(args)
     out = args.out or RESULTS / (args.name or ("quick" if args.quick else "study"))
     logging.basicConfig(level=logging.WARNING, format="vbi: %(message)s")
+    if not args.serial:
+        # distributed sets its own loggers' levels when first imported: import it first, so
+        # the cluster's connection chatter stays out of the user's terminal
+        import distributed  # noqa: F401
     for noisy in ("distributed", "tornado"):  # connection chatter of the Dask cluster
         logging.getLogger(noisy).setLevel(logging.ERROR)
     result = run_study(

@@ -271,6 +271,7 @@ def traffic_system(
     tyre_seeds: tuple[int, ...] | None = None,
     zone: tuple[float, float] = TRAFFIC_ZONE,
     bridge_parameters: dict[str, Any] | None = None,
+    traffic_overrides: dict[str, Any] | None = None,
 ) -> SystemBuilder:
     """Stochastic two-lane traffic (CA, occupancy ``rho``, ``seed``) on the 5-span bridge.
 
@@ -291,8 +292,11 @@ def traffic_system(
     tyre_seeds : tuple of int or None
         Truck18 seeds per tyre-path entry (coupled path: slot k's truck gets entry k mod n);
         default the database's, else ``edwl.TYRE_SEEDS``.
+    traffic_overrides : dict or None
+        Further Traffic FMU parameters (e.g. ``{"p_slow": 0.0}``: no random slowing, so free
+        traffic keeps its speed).
     """
-    traffic = traffic_parameters(rho, seed, zone)
+    traffic = {**traffic_parameters(rho, seed, zone), **(traffic_overrides or {})}
     slots = dict(n_slots) if n_slots is not None else traffic_slots(traffic, stop)
     return _traffic_bridge_system(name, traffic, slots, path=path, road=road, database=database,
                                   scale=scale, stop=stop, step=step, tyre_seeds=tyre_seeds,

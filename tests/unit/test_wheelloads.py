@@ -151,6 +151,23 @@ def test_roughness_scaling_keeps_the_smooth_road_part():
     np.testing.assert_array_equal(table.combined(1, 1.0)[0], table.dfz[1])  # bit for bit
 
 
+def test_lift_off_share_counts_on_deck_samples_pulled_below_zero():
+    """A car load falling linearly along the deck, -k x: it lifts off beyond x = F_s / (s k)."""
+    table = synthetic_table()
+    static = table.geometry[3].static_load[0]
+    k = static / 20.0  # N/m: at scale 1 the wheel lifts off beyond x = 20 m
+    table.dfz[3] = np.broadcast_to(-k * table.x, table.dfz[3].shape).copy()
+    table.dfz0[3] = np.zeros_like(table.dfz[3])
+    deck = table.x[(table.x >= 0.0) & (table.x <= 50.0)]
+    for s in (0.5, 1.0, 2.0, 4.0):
+        expected = np.count_nonzero(deck > 20.0 / s) / deck.size
+        assert table.lift_off_share(3, s, 50.0) == pytest.approx(expected, abs=1e-15)
+    assert table.lift_off_share(3, 0.0, 50.0) == 0.0
+    # a load far below every weight: every on-deck sample of every truck wheel lifts off
+    table.dfz[1] = np.full(table.dfz[1].shape, -1e9)
+    assert table.lift_off_share(1, 1.0, 50.0) == 1.0
+
+
 def test_npz_round_trip(tmp_path):
     table = synthetic_table()
     path = table.save(tmp_path / "db.npz")
