@@ -14,7 +14,10 @@ alone (synthetic cases), see bench_study_scaling.py.
 
     .venv/bin/python benchmarks/bench_study_full_grid.py [--tag full_grid] [--workers 1,2]
         [--years 1-20] [--alphas 0,0.03,0.05] [--rhos 0.07,0.15,0.30] [--seeds 1]
-        [--option KEY=VALUE ...] [--fresh-cache] [--keep DIR]
+        [--option KEY=VALUE ...] [--fresh-cache] [--keep DIR] [--report-only]
+
+Measured (benchmarks/results/study_grid_slice.txt): the 20-case slice years 1-20 x alpha 0 x
+rho 0.15 x 1 seed, and the full grid projected from its time per case.
 """
 
 from __future__ import annotations
@@ -66,6 +69,8 @@ def run_once(workers: int, args: argparse.Namespace, root: Path) -> dict:
     return {
         "workers": workers,
         "command": " ".join(command),
+        "grid": f"years {args.years} x alpha {args.alphas} x rho {args.rhos} x {args.seeds} seeds",
+        "options": options,
         "cases": info["n_cases"],
         "failed": sum(len(r["failed"]) for r in info["runs"]),
         "wall_s": wall,
@@ -104,19 +109,26 @@ def main() -> None:
     p.add_argument("--workers", default="1,2")
     p.add_argument("--option", action="append", help="case option (default: the main job's)")
     p.add_argument("--keep", type=Path, default=None, help="keep the studies in this folder")
+    p.add_argument(
+        "--report-only", action="store_true", help="re-print the last results of this --tag"
+    )
     args = p.parse_args()
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="vbi-bench-grid-") as tmp:
-        root = args.keep or Path(tmp)
-        for w in (int(x) for x in args.workers.split(",")):
-            print(f"bench: full grid on {w} worker(s) ...", flush=True)
-            rows.append(run_once(w, args, root))
-            print(f"  {rows[-1]['wall_s']:.0f} s", flush=True)
+    out = RESULTS / f"study_{args.tag}"
+    if args.report_only:
+        rows = json.loads(out.with_suffix(".json").read_text())
+    else:
+        rows = []
+        with tempfile.TemporaryDirectory(prefix="vbi-bench-grid-") as tmp:
+            root = args.keep or Path(tmp)
+            for w in (int(x) for x in args.workers.split(",")):
+                print(f"bench: grid on {w} worker(s) ...", flush=True)
+                rows.append(run_once(w, args, root))
+                print(f"  {rows[-1]['wall_s']:.0f} s", flush=True)
     base = rows[0]["wall_s"]
     lines = [
-        f"study grid, real case function (EDWL path): {rows[0]['cases']} cases (years "
-        f"{args.years} x alpha {args.alphas} x rho {args.rhos} x {args.seeds} seeds), options "
-        f"{args.option or QUICK_GRID.options}; `vbi study` end to end (database, sweep, report)",
+        f"study grid, real case function (EDWL path): {rows[0]['cases']} cases "
+        f"({rows[0]['grid']}), options {rows[0]['options']}; `vbi study` end to end "
+        "(database, sweep, report)",
         "",
         f"{'workers':>7} {'wall s':>8} {'database s':>11} {'sweep s':>8} {'tables+report s':>16}"
         f" {'s/case':>7} {'speed-up':>9} {'failed':>7}",
@@ -135,10 +147,18 @@ def main() -> None:
         + " when first built); s/case: mean wall time of one case inside its worker; speed-up: "
         "wall time of the first row / this row. 2 cores: 2 workers give at most 2x; load "
         "average before each run " + ", ".join(f"{r['load_before']:.2f}" for r in rows) + ".",
+        "",
+        "projected sweep of the paper's full grid (20 years x 3 alpha x 3 rho = 180 cases per "
+        "seed) at this s/case: "
+        + "; ".join(
+            f"{r['workers']} worker(s): {180 * r['case_mean_s'] / r['workers'] / 3600:.2f} h per "
+            f"seed, {900 * r['case_mean_s'] / r['workers'] / 3600:.1f} h for the default 5 seeds"
+            for r in rows
+        )
+        + " (plus one database per road: one with one_road).",
     ]
     text = "\n".join(lines)
     print(text)
-    out = RESULTS / f"study_{args.tag}"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".txt").write_text(text + "\n")
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")

@@ -7,11 +7,11 @@ vehicle's EDWL loads are mostly its own database run's; what is left between the
 what EDWL neglects by construction (the vehicles' coupling through the deck, lane changes) and,
 for vehicles held below 37.5 m/s by a leader, the one-speed database's crude speed
 interpolation (loads scaled linearly to zero at rest). The coupled run is the independent
-reference; measured here: every span within 3.3 %. On the quick database (15-37.5 m/s) the
-same comparison gives 0.18 % (scripts/compare_edwl.py --jitter, docs/traffic_on_bridge.md §7),
-and with the CA's default slowing the error of one realisation is larger: the script states
-it. The tolerance, 5 %, catches wiring faults (a lost or doubled vehicle, a wrong lane or
-position: tens of percent), not the method's own error.
+reference; measured here: -0.9, +3.2, -2.7, +3.5, +1.5 % on spans 1-5. On the quick database
+(15-37.5 m/s) the same comparison gives at most 0.18 % (scripts/compare_edwl.py --jitter,
+docs/traffic_on_bridge.md §7); with the CA's default slowing the error of one realisation is
+larger, and the script states it. The tolerance, 5 %, catches wiring faults (a lost or doubled
+vehicle, a wrong lane or position: tens of percent), not the method's own error.
 """
 
 from __future__ import annotations
