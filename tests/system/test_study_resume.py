@@ -94,6 +94,7 @@ def test_study_outputs_and_report(tmp_path):
     assert res.sweep.complete and len(res.sweep.computed) == 20
     tables = out / "tables"
     csv = pd.read_csv(tables / "cases.csv")
+    csv["invalid_reason"] = csv["invalid_reason"].fillna("")  # CSV cannot tell "" from missing
     pq = pd.read_parquet(tables / "cases.parquet")
     assert len(csv) == len(pq) == 20 * 4  # three spans + governing
     pd.testing.assert_frame_equal(csv, pq, check_dtype=False)
@@ -129,6 +130,31 @@ def test_study_outputs_and_report(tmp_path):
     assert study["status"] == "complete" and study["runs"][-1]["computed"] == 20
     # IM grows with the year in the stand-in: the table shows it
     assert t5["mean"].iloc[-1] > t5["mean"].iloc[0]
+
+
+def flagging_case(spec: CaseSpec, workdir: Path) -> dict:
+    """The stand-in, with year 16 outside its validity."""
+    result = standin_case(spec, workdir)
+    if spec.year == 16:
+        result["invalid_reason"] = "stand-in: year 16 is outside this model's validity"
+    return result
+
+
+def test_years_outside_the_case_functions_validity_are_left_out_of_the_fit(tmp_path):
+    out = tmp_path / "flagged"
+    res = run_study(GRID, flagging_case, out, serial=True, progress=False)
+    a = res.analysis
+    assert a.table5.attrs["invalid_years"] == {
+        16: "stand-in: year 16 is outside this model's validity"
+    }
+    t5 = pd.read_csv(out / "tables" / "table5.csv", index_col=0)
+    assert list(t5["valid"]) == [True, True, True, True, False]
+    assert "years 16 left out" in a.fit_note
+    valid = t5.index != 16
+    expected = impact.fit_mu(t5.index[valid].to_numpy(float), t5["mean"][valid].to_numpy(float))
+    assert (a.fit.a, a.fit.b, a.fit.c) == pytest.approx((expected.a, expected.b, expected.c))
+    html = (out / "report.html").read_text()
+    assert "16 (outside validity, not fitted)" in html and "year 16 is outside" in html
 
 
 def test_one_corrupted_case_is_reported_and_only_it_recomputed(tmp_path):
