@@ -168,7 +168,9 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
     result["road.scale"] = scale
     result["assumptions"] = [
         f"{duration:g} s of CA traffic per case after the automaton's warm-up; step {step:g} s",
-        "EDWL databases at phi_ref = 5e-6 m^3 scaled by sqrt(phi_t/phi_ref) (linear vehicles)"
+        "EDWL databases at phi_ref = 5e-6 m^3 scaled by sqrt(phi_t/phi_ref) (linear vehicles);"
+        " valid while the scaled loads keep the wheels on the road (lift-off share <= "
+        f"{edwl.LIFT_OFF_LIMIT:g} of the deck samples), cases beyond are flagged, not fitted"
         if spec.path == "edwl"
         else "fully coupled: every vehicle its own FMU on the road of the year",
         "road roughness capped at the top of class E (2.048e-3 m^3) where eq. 24 exceeds it",
