@@ -177,7 +177,10 @@ def fig16(a: Any, out: Path) -> Path | None:
     tt = np.linspace(min(1.0, years.min()), max(20.0, years.max()), 200)
     if a.fit is not None:
         f = a.fit
-        ax2.plot(tt, f(tt), "-", label=f"ours: {f.a:.3g} e^({f.b:.3g} t) + {f.c:.3g}")
+        # over the fitted years only: an exponential extrapolated beyond them says nothing
+        fitted = years[~invalid]
+        t_fit = np.linspace(fitted.min(), fitted.max(), 200)
+        ax2.plot(t_fit, f(t_fit), "-", label=f"ours: {f.a:.3g} e^({f.b:.3g} t) + {f.c:.3g}")
     pa, pb, pc = impact.PAPER_MU_FIT
     ax2.plot(
         tt,
