@@ -94,7 +94,8 @@ def test_study_outputs_and_report(tmp_path):
     assert res.sweep.complete and len(res.sweep.computed) == 20
     tables = out / "tables"
     csv = pd.read_csv(tables / "cases.csv")
-    csv["invalid_reason"] = csv["invalid_reason"].fillna("")  # CSV cannot tell "" from missing
+    # CSV cannot tell "" from missing: an all-valid column comes back as NaN floats
+    csv["invalid_reason"] = csv["invalid_reason"].astype(object).fillna("")
     pq = pd.read_parquet(tables / "cases.parquet")
     assert len(csv) == len(pq) == 20 * 4  # three spans + governing
     pd.testing.assert_frame_equal(csv, pq, check_dtype=False)
