@@ -3,6 +3,7 @@
     python scripts/compare_edwl.py                 # the full comparison (about 30 min, 2 cores)
     python scripts/compare_edwl.py --stop 10       # shorter traffic runs
     python scripts/compare_edwl.py --jitter --database DB --stop 30   # the CA's slowing on/off
+    python scripts/compare_edwl.py --grid --database DB --stop 30     # the quick speed grid
 
 1. Builds (or reuses) the EDWL database of the road (orchestrator.studies.edwl).
 2. Single vehicles (truck, light truck, car) over the 5-span bridge: EDWL against their own
@@ -265,6 +266,77 @@ def jitter_markdown(out: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def deck_speed_shares(rho: float, seed: int, stop: float, edges: list[float]) -> list[float]:
+    """Share of the vehicle-samples on the deck (every 0.01 s) in each speed band of ``edges``.
+
+    From the Traffic FMU's own model (fmus.traffic.model), the traffic the runs see.
+    """
+    from fmus.traffic.model import TrafficConfig, TrafficModel
+
+    cfg = TrafficConfig.from_parameters(traffic_parameters(rho, seed))
+    model = TrafficModel(cfg, (0, 0, 0), assign=False)
+    speeds = []
+    for k in range(1, int(stop / 0.01) + 1):
+        veh = model.goto(k * 0.01)
+        on = (veh["x"] >= 0.0) & (veh["x"] <= sum(FIVE_SPANS))
+        speeds.append(veh["v"][on])
+    counts, _ = np.histogram(np.concatenate(speeds), edges)
+    return (counts / max(counts.sum(), 1)).tolist()
+
+
+def grid_effect(database: Path, road: dict, args: argparse.Namespace) -> dict:
+    """EDWL on a database against EDWL on its subset at the quick grid (edwl.QUICK).
+
+    What the quick study's coarser speed grid costs in the maxima, per occupancy, with the
+    share of deck samples slower than the grid's lowest speed (they get that speed's loads
+    scaled down linearly to zero at rest).
+    """
+    quick = database.with_name(database.stem + "-subset-quick.npz")
+    speeds = edwl.QUICK["speeds"]
+    edwl.subset(edwl.load_database(database), speeds, len(edwl.QUICK["tyre_seeds"])).save(quick)
+    table_speeds = [float(v) for v in edwl.load_database(database).speeds]
+    out: dict = {"database": str(database), "grid": list(speeds), "database_speeds": table_speeds,
+                 "seed": args.seed, "stop": args.stop, "t_from": 10.0, "runs": {}}  # fmt: skip
+    for name, rho in SCENARIOS.items():
+        if rho not in args.rhos:
+            continue
+        slots = traffic_slots(traffic_parameters(rho, args.seed), args.stop)
+        row: dict = {"rho": rho}
+        for key, db in (("database", database), ("grid", quick)):
+            builder = traffic_system(f"{name}_grid_{key}", rho=rho, seed=args.seed, path="edwl",
+                                     road=road, database=db, stop=args.stop, step=5e-3,
+                                     n_slots=slots)  # fmt: skip
+            times, data, wall = run(builder, 5e-3)
+            row[key] = {"wall_s": wall, "maxima": maxima(data, times, out["t_from"])}
+        a, b = row["database"]["maxima"], row["grid"]["maxima"]
+        spans = [k for k in a if k.startswith("span[")]
+        row["w_mid_error"] = {k: rel(b[k]["w_mid_max_abs"], a[k]["w_mid_max_abs"]) for k in spans}
+        row["IM_difference"] = {k: b[k]["IM"] - a[k]["IM"] for k in spans}
+        row["share_below_grid"] = deck_speed_shares(rho, args.seed, args.stop,
+                                                    [0.0, speeds[0] - 1e-9, 99.0])[0]  # fmt: skip
+        out["runs"][name] = row
+        print(f"{name}: grid error of max |w_mid| "
+              f"{max(abs(v) for v in row['w_mid_error'].values()):.2%}, "
+              f"{row['share_below_grid']:.1%} of deck samples below {speeds[0]:g} m/s",
+              flush=True)  # fmt: skip
+    return out
+
+
+def grid_markdown(out: dict) -> str:
+    lines = ["# The quick database grid against its database (scripts/compare_edwl.py --grid)",
+             "", f"Database {out['database']} (speeds {out['database_speeds']} m/s) against its "
+             f"subset at {out['grid']} m/s; traffic seed {out['seed']}; EDWL at 5 ms, "
+             f"{out['stop']:g} s per run, maxima over t >= {out['t_from']:g} s.", "",
+             "| traffic | deck samples below the grid | error of max w_mid, spans 1-5 | "
+             "IM difference, spans 1-5 |", "|---|---|---|---|"]  # fmt: skip
+    for name, row in out["runs"].items():
+        err = ", ".join(f"{v:+.2%}" for v in row["w_mid_error"].values())
+        dim = ", ".join(f"{v:+.4f}" for v in row["IM_difference"].values())
+        lines.append(f"| {name} (rho {row['rho']:g}) | {row['share_below_grid']:.1%} | {err} | "
+                     f"{dim} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def paper_side_by_side(out: dict) -> None:
     t = out["traffic"]
     if "smooth" not in t or "busy" not in t:
@@ -382,6 +454,9 @@ def main() -> None:
     parser.add_argument(
         "--jitter", action="store_true", help="only the EDWL error with and without CA slowing"
     )
+    parser.add_argument(
+        "--grid", action="store_true", help="only the effect of the quick grid (edwl.QUICK)"
+    )
     args = parser.parse_args()
     args.rhos = [float(r) for r in args.rhos.split(",")]
     OUT.mkdir(parents=True, exist_ok=True)
@@ -393,6 +468,12 @@ def main() -> None:
     else:
         database = edwl.build_database(database, road, n_workers=args.workers, keep_cases=True)
     table = edwl.load_database(database)
+    if args.grid:
+        grid = grid_effect(database, road, args)
+        (OUT / "grid.json").write_text(json.dumps(grid, indent=2, default=float))
+        (OUT / "grid.md").write_text(grid_markdown(grid))
+        print(grid_markdown(grid))
+        return
     if args.jitter:
         jitter = speed_jitter(database, road, args)
         (OUT / "jitter.json").write_text(json.dumps(jitter, indent=2, default=float))

@@ -29,6 +29,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from fmus.common.arrays import clip
+
 COMPONENT = "Bridge"
 NDOF_NODE = 6
 U, V, W, TX, TY, TZ = range(NDOF_NODE)
@@ -377,21 +379,31 @@ def point_operator(node_x: np.ndarray, x: np.ndarray, y: np.ndarray) -> PointOpe
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     on = (x >= node_x[0]) & (x <= node_x[-1])
-    e = np.clip(np.searchsorted(node_x, x, side="right") - 1, 0, len(node_x) - 2)
+    e = clip(np.searchsorted(node_x, x, side="right") - 1, 0, len(node_x) - 2)
     x1 = node_x[e]
     l = node_x[e + 1] - x1
-    s = np.where(on, (x - x1) / l, 0.0)
-    s2, s3 = s * s, s * s * s
-    n1, n2 = 1 - 3 * s2 + 2 * s3, l * (s - 2 * s2 + s3)
-    n3, n4 = 3 * s2 - 2 * s3, l * (s3 - s2)
-    d1, d2 = (6 * s2 - 6 * s) / l, 1 - 4 * s + 3 * s2
-    d3, d4 = (6 * s - 6 * s2) / l, 3 * s2 - 2 * s
-    yo = np.where(on, y, 0.0)
-    mask = on[:, None]
-    # vertical plane slopes are -theta_y, hence the signs on n2, n4, d2, d4
-    cw = np.stack([n1, -n2, yo * (1 - s), n3, -n4, yo * s], axis=1) * mask
-    cwx = np.stack([d1, -d2, -yo / l, d3, -d4, yo / l], axis=1) * mask
-    cv = np.stack([n1, n2, n3, n4], axis=1) * mask
+    s = (x - x1) / l
+    s2 = s * s
+    s3 = s2 * s
+    # columns filled in place: this runs every step for every wheel, and numpy's per-call
+    # cost, not the arithmetic, is what a step of a few points pays
+    cw, cwx, cv = np.empty((x.size, 6)), np.empty((x.size, 6)), np.empty((x.size, 4))
+    cv[:, 0] = cw[:, 0] = 1 - 3 * s2 + 2 * s3
+    cv[:, 1] = l * (s - 2 * s2 + s3)
+    cv[:, 2] = cw[:, 3] = 3 * s2 - 2 * s3
+    cv[:, 3] = l * (s3 - s2)
+    # vertical plane slopes are -theta_y, hence the signs on the rotation columns
+    cw[:, 1], cw[:, 4] = -cv[:, 1], -cv[:, 3]
+    cw[:, 2], cw[:, 5] = y * (1 - s), y * s
+    cwx[:, 0] = (6 * s2 - 6 * s) / l
+    cwx[:, 1] = -(1 - 4 * s + 3 * s2)
+    cwx[:, 2] = -y / l
+    cwx[:, 3] = -cwx[:, 0]
+    cwx[:, 4] = -(3 * s2 - 2 * s)
+    cwx[:, 5] = y / l
+    if not on.all():  # points off the deck read nothing and load nothing
+        off = ~on
+        cw[off], cwx[off], cv[off] = 0.0, 0.0, 0.0
     base = NDOF_NODE * e[:, None]
     return PointOperator(base + _VERTICAL, base + _LATERAL, cw, cwx, cv, on)
 
@@ -693,15 +705,19 @@ class BridgeModel:
 
     def _load(self, x: Any, y: Any, Fz: Any, Fy: Any) -> tuple[PointOperator, np.ndarray]:
         x = np.atleast_1d(np.asarray(x, dtype=float))
-        arrays = {name: np.broadcast_to(np.asarray(a, dtype=float), x.shape)
-                  for name, a in (("x", x), ("y", y), ("Fz", Fz), ("Fy", Fy))}  # fmt: skip
-        for name, a in arrays.items():
-            bad = np.flatnonzero(~np.isfinite(a))
-            if bad.size:
-                k = int(bad[0])
-                raise ValueError(
-                    f"{COMPONENT}: input slot[{k + 1}].{name} = {float(a[k])} is not finite"
-                )
+        arrays = {"x": x}
+        for name, a in (("y", y), ("Fz", Fz), ("Fy", Fy)):
+            a = np.asarray(a, dtype=float)
+            arrays[name] = a if a.shape == x.shape else np.broadcast_to(a, x.shape)
+        # one sum finds any NaN or inf in the common case; the loop names the first one
+        if not math.isfinite(sum(float(a.sum()) for a in arrays.values())):
+            for name, a in arrays.items():
+                bad = np.flatnonzero(~np.isfinite(a))
+                if bad.size:
+                    k = int(bad[0])
+                    raise ValueError(
+                        f"{COMPONENT}: input slot[{k + 1}].{name} = {float(a[k])} is not finite"
+                    )
         op = point_operator(self.node_x, arrays["x"], arrays["y"])
         return op, op.loads(arrays["Fz"], arrays["Fy"], self.n_dof)
 
@@ -783,6 +799,7 @@ class BridgeModel:
         qdd = np.zeros(n) if static else f.copy()
         u = self._phi @ q + u_res
         self._s = _State(q, np.zeros(n), qdd, u, np.zeros(self.n_dof), u_static, u_res, F)
+        self._at_rest = not np.any(F)  # exactly zero state: unloaded steps keep it (step)
 
     def _coefficients(self, dt: float) -> tuple[Any, ...]:
         """Newmark average-acceleration (beta = 1/4, gamma = 1/2) constants for step dt.
@@ -806,6 +823,12 @@ class BridgeModel:
             raise ValueError(f"{COMPONENT}: step size dt = {dt!r} s must be > 0")
         op, F = self._load(x, y, Fz, Fy)
         s = self._s
+        if self._at_rest and not op.on.any():
+            # no load on a deck at rest: Newmark's update would give zeros again (a vehicle
+            # still on the approach road); only the clock moves
+            self._s = replace(s, time=s.time + dt)
+            return self._response(op)
+        self._at_rest = False
         f = self._phi.T @ F
         a0, a1, a2, k_eff = self._coefficients(dt)
         # Newmark's displacement update with beta = 1/4, gamma = 1/2 for unit modal masses
@@ -847,6 +870,7 @@ class BridgeModel:
         """Restore a state from ``get_state``."""
         self._s = _State(**{k: (v.copy() if isinstance(v, np.ndarray) else v)
                             for k, v in state.items()})  # fmt: skip
+        self._at_rest = False
 
 
 __all__ = [

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fmus.common.arrays import clip
 from fmus.road import measured as meas
 from fmus.road import profile as prof
 from fmus.road.deterioration import FORMS, Deterioration, iri_from_phi
@@ -362,8 +363,8 @@ class RoadModel:
         outside = (u < 0) | (u > n - 1)
         if np.any(outside):
             self.out_of_range += int(np.count_nonzero(outside))
-            u = np.clip(u, 0.0, n - 1)
-        i = np.clip(np.floor(u).astype(np.int64), 0, n - 2)
+            u = clip(u, 0.0, n - 1)
+        i = clip(np.floor(u).astype(np.int64), 0, n - 2)
         t = u - i
         t2, t3 = t * t, t * t * t
         h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
@@ -381,11 +382,11 @@ class RoadModel:
         ("nearest"); beyond the outermost tracks the outermost track is used.
         """
         ys = self._y_sorted
-        j = np.clip(np.searchsorted(ys, y, side="right") - 1, 0, ys.size - 1)
+        j = clip(np.searchsorted(ys, y, side="right") - 1, 0, ys.size - 1)
         j2 = np.minimum(j + 1, ys.size - 1)
         span = ys[j2] - ys[j]
         frac = np.where(span > 0, (y - ys[j]) / np.where(span > 0, span, 1.0), 0.0)
-        frac = np.clip(frac, 0.0, 1.0)
+        frac = clip(frac, 0.0, 1.0)
         if self.config.lateral == "nearest":
             frac = (frac >= 0.5).astype(float)
         return self._order[j], self._order[j2], 1.0 - frac

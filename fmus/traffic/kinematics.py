@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fmus.common.arrays import clip
+
 
 def interval_speeds(P: np.ndarray, dt: float) -> np.ndarray:
     """Interval speeds (n, 3) m/s from node positions ``P`` (n, 4) at t_k-1 .. t_k+2, m."""
@@ -59,7 +61,7 @@ def evaluate(
     dt : float
         CA step, s.
     """
-    t = np.clip(tau, 0.0, 1.0)
+    t = clip(tau, 0.0, 1.0)
     Vm, V0, Vp = V[:, 0], V[:, 1], V[:, 2]
     s = 1.0 - t
     v = 0.5 * (Vm * s * s + V0 * (1.0 + 2.0 * t - 2.0 * t * t) + Vp * t * t)
@@ -87,7 +89,7 @@ def quintic_to_rest(
 
 def eval_quintic(coef: np.ndarray, s: np.ndarray, T: float) -> tuple[np.ndarray, ...]:
     """(y, y', y'') of quintic(s) coefficients at times s since their start; held after T."""
-    s = np.clip(s, 0.0, T)
+    s = clip(s, 0.0, T)
     c0, c1, c2, c3, c4, c5 = (coef[..., i] for i in range(6))
     y = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
     yd = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))

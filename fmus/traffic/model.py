@@ -18,6 +18,7 @@ each wrap begins a new lap.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -182,6 +183,15 @@ class Snapshot:
     vtype: np.ndarray
 
 
+#: warmed-up automata of this process: (start state, random stream) after the warm-up, by
+#: everything that determines them. A study case sizes its slots by running the traffic
+#: (``slot_demand``) before its Traffic FMU runs the same traffic in the same process, and the
+#: cases of one traffic seed differ only in the road: the warm-up (thousands of steps, most of
+#: a short case's set-up) is done once and copied, which gives the same numbers exactly.
+_WARM: dict[str, tuple[ca.CAState, dict]] = {}
+_WARM_KEEP = 8
+
+
 class CASource:
     """Snapshots of the automaton, one per step, after the warm-up."""
 
@@ -189,9 +199,18 @@ class CASource:
         self.cfg = cfg
         self.params = cfg.ca_params()
         self.rng = np.random.default_rng(cfg.seed)
-        self.state = ca.init_ring(self.params, cfg.occupancy, self.rng)
-        for _ in range(cfg.warmup_steps):
-            ca.step(self.state, self.params, self.rng)
+        key = repr((self.params, cfg.occupancy, cfg.seed, cfg.warmup_steps))
+        if key in _WARM:
+            state, stream = _WARM[key]
+            self.state = copy.deepcopy(state)
+            self.rng.bit_generator.state = stream
+        else:
+            self.state = ca.init_ring(self.params, cfg.occupancy, self.rng)
+            for _ in range(cfg.warmup_steps):
+                ca.step(self.state, self.params, self.rng)
+            if len(_WARM) >= _WARM_KEEP:
+                _WARM.pop(next(iter(_WARM)))
+            _WARM[key] = (copy.deepcopy(self.state), self.rng.bit_generator.state)
         self.wrap = cfg.n_cells * cfg.cell_length if cfg.boundary == "ring" else None
         self.x_offset = cfg.road_start
 

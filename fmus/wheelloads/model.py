@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.common.arrays import clip
+
 TYPE_NAMES = {1: "heavy", 2: "light", 3: "car"}
 DEFAULTS_FILE = Path(__file__).with_name("vehicle_defaults.json")
 SCHEMA = "vbi.edwl/1"
@@ -100,11 +102,11 @@ def bracket(
     """
     grid = np.asarray(grid, dtype=float)
     value = np.asarray(value, dtype=float)
-    j = np.clip(np.searchsorted(grid, value, side="right") - 1, 0, grid.size - 1)
+    j = clip(np.searchsorted(grid, value, side="right") - 1, 0, grid.size - 1)
     i1 = np.minimum(j + 1, grid.size - 1)
     span = grid[i1] - grid[j]
     w1 = np.where(span > 0.0, (value - grid[j]) / np.where(span > 0.0, span, 1.0), 0.0)
-    w1 = np.clip(w1, 0.0, 1.0)
+    w1 = clip(w1, 0.0, 1.0)
     return j, i1, 1.0 - w1, w1
 
 
@@ -125,7 +127,7 @@ def speed_weights(
         Their weights.
     """
     speeds = np.asarray(speeds, dtype=float)
-    v = np.clip(np.asarray(v, dtype=float), 0.0, None)
+    v = np.maximum(np.asarray(v, dtype=float), 0.0)
     j, i1, w0, w1 = bracket(speeds, v)
     low = v < speeds[0]
     w0 = np.where(low, v / speeds[0], w0)
@@ -299,8 +301,8 @@ class EdwlTable:
         """Left grid index, weight of the right neighbour and whether x is on the grid."""
         f = (np.asarray(x, dtype=float) - self.x[0]) / self.dx
         inside = (f >= 0.0) & (f <= self.x.size - 1)
-        i = np.clip(np.floor(f).astype(np.int64), 0, self.x.size - 2)
-        return i, np.clip(f - i, 0.0, 1.0), inside
+        i = clip(np.floor(f).astype(np.int64), 0, self.x.size - 2)
+        return i, clip(f - i, 0.0, 1.0), inside
 
     # ------------------------------------------------------------------ file format
     def save(self, path: str | Path) -> Path:

@@ -123,11 +123,12 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
         step = float(spec.options.get("step", STEP_EDWL))
         grid = str(spec.options.get("edwl_grid", "full"))
         database = ensure_database(road_seed(spec), grid)
+        table = edwl.load_database(database)  # once: the scale and the validity read it
         road = database_road(road_seed(spec))
-        scale = edwl.scale_for(year_road, database)
+        scale = edwl.scale_for(year_road, table)
     else:
         step = float(spec.options.get("step", STEP_COUPLED))
-        database, scale, road = None, 1.0, year_road
+        database, table, scale, road = None, None, 1.0, year_road
     builder = traffic_system(
         f"case-{spec.case_id}",
         rho=spec.rho,
@@ -161,8 +162,8 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
             for j in range(1, n_spans + 1)
         },
     }
-    if spec.path == "edwl":
-        result.update(_edwl_validity(database, scale))
+    if table is not None:
+        result.update(_edwl_validity(database, table, scale))
     result["bridge.f1_vertical_hz"] = bridge_first_vertical_frequency()
     result["road.phi_n0"] = phi
     result["road.scale"] = scale
@@ -178,11 +179,12 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
     return result
 
 
-def _edwl_validity(database: Path, scale: float) -> dict[str, Any]:
-    """Lift-off shares of the scaled database and, above the limit, why the case is invalid."""
+def _edwl_validity(database: Path, table: Any, scale: float) -> dict[str, Any]:
+    """Lift-off shares of the scaled database (``table``, read from the file ``database``)
+    and, above the limit, why the case is invalid."""
     from orchestrator.studies import edwl
 
-    shares = edwl.lift_off_shares(database, scale)
+    shares = edwl.lift_off_shares(table, scale)
     out: dict[str, Any] = {"edwl.database": Path(database).name}
     out.update({f"edwl.lift_off_share.{name}": v for name, v in shares.items()})
     worst = max(shares, key=shares.__getitem__)

@@ -149,6 +149,11 @@ def _configure_edwl(p: argparse.ArgumentParser) -> None:
     b.add_argument("--tyre-seeds", default="101,102", help="Truck18 seeds of the entries")
     b.add_argument("--workers", type=int, default=2, help="Dask worker processes")
     b.add_argument("--serial", action="store_true", help="no Dask: one case after the other")
+    b.add_argument(
+        "--engine", choices=("direct", "fmu"), default="direct",
+        help="direct: the FMUs' physics stepped in process (default, 2-3x faster); fmu: the "
+        "FMUs through the master (same loads to 1e-6)",
+    )  # fmt: skip
     b.add_argument("--out", type=Path, default=None, help="NPZ (default results/edwl/...)")
     b.add_argument("--no-progress", action="store_true")
     i = sub.add_parser("info", help="what an EDWL database holds and how it was built")
@@ -173,7 +178,8 @@ def _run_edwl(args: argparse.Namespace) -> int:
         print(f"  x {table.x[0]:g} .. {table.x[-1]:g} m every {table.dx:g} m, step {m['step']} s")
         build = m.get("build", {})
         if build:
-            print(f"  built in {build['wall_time_s']:.0f} s ({build['mode']})")
+            engine = build.get("engine", "fmu")  # databases before the direct engine: fmu
+            print(f"  built in {build['wall_time_s']:.0f} s ({build['mode']}, {engine} engine)")
         return 0
     road = _road(args)
     out = args.out or REPO_ROOT / "results" / "edwl" / (
@@ -184,6 +190,7 @@ def _run_edwl(args: argparse.Namespace) -> int:
         out, road, speeds=_numbers(args.speeds, float), lanes=_numbers(args.lanes, int),
         types=_numbers(args.types, int), tyre_seeds=_numbers(args.tyre_seeds, int),
         serial=args.serial, n_workers=args.workers, progress=not args.no_progress,
+        engine=args.engine,
     )  # fmt: skip
     print(path)
     return 0

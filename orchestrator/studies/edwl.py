@@ -48,6 +48,10 @@ log = logging.getLogger("vbi.edwl")
 
 #: vehicle type -> (model of orchestrator.studies.systems, parameter set in ssp/params)
 TYPES = {1: ("truck18", "truck18"), 2: ("quarter_car", "light_truck"), 3: ("quarter_car", "sedan")}
+#: how a case runs: "direct" steps the FMUs' physics in process (orchestrator.studies.
+#: edwl_direct, 2-3x faster), "fmu" the FMUs through the master (the reference, and the way
+#: for a vehicle, road or bridge FMU of another tool)
+ENGINES = ("direct", "fmu")
 #: the CA's speeds (1..5 cells of 7.5 m per 1 s step)
 SPEEDS = (7.5, 15.0, 22.5, 30.0, 37.5)
 TYRE_SEEDS = (101, 102)
@@ -147,7 +151,7 @@ class EdwlCase:
     case is hashable and its record shows them); ``entry`` is the tyre-path entry index and
     ``tyre_seed`` the Truck18 ``seed`` of that entry (unused by the quarter cars); a
     ``smooth`` case runs without the Road FMU (a perfectly smooth road: the loads D0 of the
-    bridge's deflection and the truck's "S" path alone).
+    bridge's deflection and the truck's "S" path alone); ``engine`` is how it runs (``ENGINES``).
     """
 
     vtype: int
@@ -164,6 +168,7 @@ class EdwlCase:
     n_x: int
     approach: float
     smooth: bool = False
+    engine: str = "direct"
 
     @property
     def case_id(self) -> str:
@@ -207,6 +212,10 @@ def single_vehicle_system(case: EdwlCase) -> Any:
 def run_edwl_case(case: EdwlCase, workdir: Path | None = None) -> dict[str, Any]:
     """Run one vehicle over the bridge, fully coupled; return its dynamic loads on the grid.
 
+    ``case.engine`` "direct" steps the FMUs' physics in this process
+    (``orchestrator.studies.edwl_direct``), "fmu" the FMUs through the master; both give the
+    same loads to rounding.
+
     Returns
     -------
     dict
@@ -216,44 +225,68 @@ def run_edwl_case(case: EdwlCase, workdir: Path | None = None) -> dict[str, Any]
         for a quarter car); ``w_mid_max_abs``: max |w_mid| of each span, m; ``steps``,
         ``wall_time_s``.
     """
+    started = time.perf_counter()
+    if case.engine == "direct":
+        from orchestrator.studies.edwl_direct import run_direct
+
+        run = run_direct(case)
+    elif case.engine == "fmu":
+        run = _run_fmu(case)
+    else:
+        raise VbiError(f"EDWL case {case.case_id}: engine {case.engine!r} is not one of "
+                       f"{ENGINES}")  # fmt: skip
+    geometry = vehicle_defaults()[case.vtype]
+    x = run["x"]
+    grid = case.grid
+    if x[0] > grid[0] or x[-1] < grid[-1]:
+        raise VbiError(f"EDWL case {case.case_id}: run covers x {x[0]:.2f}..{x[-1]:.2f} m, "
+                       f"not the grid {grid[0]:.2f}..{grid[-1]:.2f} m")  # fmt: skip
+    dfz = [
+        np.interp(grid, x, run["Fz"][i] - geometry.static_load[i]) for i in range(geometry.n_wheels)
+    ]
+    dfy = [np.interp(grid, x, run["Fy"][i]) for i in range(geometry.n_wheels)]
+    return {
+        "dFz": np.array(dfz),
+        "dFy": np.array(dfy),
+        "s_path": [float(a) for a in run["s_path"]],
+        "w_mid_max_abs": [float(a) for a in np.max(np.abs(run["w_mid"]), axis=1)],
+        "steps": run["steps"],
+        "wall_time_s": time.perf_counter() - started,
+    }
+
+
+def _index(name: str) -> int:
+    return int(name.split("[", 1)[1].split("]", 1)[0])
+
+
+def _run_fmu(case: EdwlCase) -> dict[str, Any]:
+    """One case through the FMUs and the master: the series ``run_direct`` returns."""
     from orchestrator.master import CoSimulation, MasterOptions
     from orchestrator.record import MemoryRecorder
 
-    builder = single_vehicle_system(case)
-    system = builder.system()
+    system = single_vehicle_system(case).system()
     truck = TYPES[case.vtype][0] == "truck18"
     record = ["traffic.slot[1].x", "vehicle1.wheel[*].Fz", "vehicle1.wheel[*].Fy"]
     record.append("bridge.span[*].w_mid")
     if truck:
         record += ["vehicle1.s_amplitude", "vehicle1.s_wavelength", "vehicle1.s_phase"]
     rec = MemoryRecorder()
-    started = time.perf_counter()
     stats = CoSimulation(system, MasterOptions(step=case.step, stop=system.stop_time)).run(
         record, rec
     )
     data = rec.data
-    geometry = vehicle_defaults()[case.vtype]
-    x = data["traffic.slot[1].x"]
-    grid = case.grid
-    if x[0] > grid[0] or x[-1] < grid[-1]:
-        raise VbiError(f"EDWL case {case.case_id}: run covers x {x[0]:.2f}..{x[-1]:.2f} m, "
-                       f"not the grid {grid[0]:.2f}..{grid[-1]:.2f} m")  # fmt: skip
-    dfz, dfy = [], []
-    for i in range(geometry.n_wheels):
-        fz = data[f"vehicle1.wheel[{i + 1}].Fz"] - geometry.static_load[i]
-        dfz.append(np.interp(grid, x, fz))
-        dfy.append(np.interp(grid, x, data[f"vehicle1.wheel[{i + 1}].Fy"]))
+    n_wheels = vehicle_defaults()[case.vtype].n_wheels
     s_path = [0.0, 0.0, 0.0]
     if truck:
         s_path = [float(data[f"vehicle1.s_{k}"][-1]) for k in ("amplitude", "wavelength", "phase")]
-    spans = sorted(k for k in data if k.startswith("bridge.span["))
+    spans = sorted((k for k in data if k.startswith("bridge.span[")), key=_index)
     return {
-        "dFz": np.array(dfz),
-        "dFy": np.array(dfy),
+        "x": data["traffic.slot[1].x"],
+        "Fz": np.array([data[f"vehicle1.wheel[{i + 1}].Fz"] for i in range(n_wheels)]),
+        "Fy": np.array([data[f"vehicle1.wheel[{i + 1}].Fy"] for i in range(n_wheels)]),
+        "w_mid": np.array([data[k] for k in spans]),
         "s_path": s_path,
-        "w_mid_max_abs": [float(np.max(np.abs(data[k]))) for k in spans],
         "steps": stats["steps"],
-        "wall_time_s": time.perf_counter() - started,
     }
 
 
@@ -261,14 +294,18 @@ def run_edwl_case(case: EdwlCase, workdir: Path | None = None) -> dict[str, Any]
 def _fmu_hashes(cases: list[EdwlCase]) -> dict[str, str]:
     """Build every FMU the cases use (here, once, before any worker starts); their hashes.
 
-    The hashes go into the metadata, so a database is rebuilt when the physics changes.
+    The hashes go into the metadata, so a database is rebuilt when the physics changes. The
+    Traffic FMU is left out: in these runs it only moves the vehicle at x0 + v t (the direct
+    engine does not run it), and its code changes with the automaton's.
     """
     import zipfile
 
     hashes = {}
     for vtype in sorted({c.vtype for c in cases}):
         builder = single_vehicle_system(next(c for c in cases if c.vtype == vtype))
-        for comp in builder.components.values():
+        for name, comp in builder.components.items():
+            if name == "traffic":
+                continue
             with zipfile.ZipFile(comp.source_path) as zf:
                 info = json.loads(zf.read("resources/build_info.json"))
             hashes[Path(comp.source_path).name] = info["content_hash"]
@@ -288,6 +325,7 @@ def plan(
     dx: float = DX,
     approach: float = APPROACH,
     smooth_types: tuple[int, ...] = SMOOTH_TYPES,
+    engine: str = "direct",
 ) -> list[EdwlCase]:
     """The cases of a database (see ``build_database`` for the arguments)."""
     from orchestrator.studies.systems import FIVE_SPANS, ssv
@@ -306,6 +344,8 @@ def plan(
         raise VbiError(f"{where}: lanes {lanes} must be among 1, 2")
     if not tyre_seeds:
         raise VbiError(f"{where}: tyre_seeds must name at least one seed")
+    if engine not in ENGINES:
+        raise VbiError(f"{where}: engine {engine!r} is not one of {ENGINES}")
     for name, value in (("step", step), ("dx", dx), ("approach", approach)):
         if not (math.isfinite(value) and value > 0):
             raise VbiError(f"{where}: {name} = {value!r} must be > 0")
@@ -323,7 +363,7 @@ def plan(
                     for smooth in (False, True) if vtype in smooth_types else (False,):
                         cases.append(
                             EdwlCase(vtype, lane, v, entry, int(seed), road_json, bridge_json,
-                                     spans, step, dx, x_lo, n_x, approach, smooth)
+                                     spans, step, dx, x_lo, n_x, approach, smooth, engine)
                         )  # fmt: skip
     return cases
 
@@ -374,6 +414,7 @@ def build_database(
     smooth_types: tuple[int, ...] = SMOOTH_TYPES,
     progress: bool = False,
     keep_cases: bool = False,
+    engine: str = "direct",
 ) -> Path:
     """Build (or find) the EDWL database of one road; return the NPZ path.
 
@@ -410,12 +451,15 @@ def build_database(
         Progress bar of the sweep.
     keep_cases : bool
         Keep the per-case records (``<out>.cases/``) after assembling the NPZ.
+    engine : str
+        How the runs are made (``ENGINES``): "direct" (default) or "fmu". Both give the same
+        loads to rounding, so a database is reused whichever engine built it.
     """
     out = Path(out)
     cases = plan(
         road, speeds=speeds, lanes=lanes, types=types, tyre_seeds=tyre_seeds, spans=spans,
         bridge=bridge, step=step, dx=dx, approach=approach,
-        smooth_types=smooth_types,
+        smooth_types=smooth_types, engine=engine,
     )  # fmt: skip
     meta = _metadata(cases, road, tuple(tyre_seeds))
     if out.is_file():
@@ -451,6 +495,7 @@ def build_database(
         "case_wall_time_s": {cid: r["wall_time_s"] for cid, r in results.items()},
         "single_vehicle_w_mid_max_abs": {cid: r["w_mid_max_abs"] for cid, r in results.items()},
         "mode": report.mode,
+        "engine": engine,
     }
     table = assemble(cases, results, meta)
     table.save(out)
@@ -562,9 +607,11 @@ def lift_off_shares(database: str | Path | EdwlTable, scale: float) -> dict[str,
     return {TYPE_NAMES[t]: table.lift_off_share(t, scale, deck) for t in table.types}
 
 
-#: a cheaper grid for quick studies: the CA's speeds from 15 m/s (below: linear to zero load at
-#: rest) and one tyre-path entry; docs/traffic_on_bridge.md gives its cost and its error
-QUICK = {"speeds": (15.0, 22.5, 30.0, 37.5), "tyre_seeds": (TYRE_SEEDS[0],)}
+#: a cheaper grid for quick studies: the CA's speeds from 22.5 m/s (below: linear to zero load
+#: at rest) and one tyre-path entry. In median traffic (rho 0.15, the quick study's) 1-2 % of
+#: the vehicle-samples on the deck are slower than 22.5 m/s and none slower than 15 m/s, in busy
+#: traffic (0.30) about a third: docs/traffic_on_bridge.md gives its cost and its error
+QUICK = {"speeds": (22.5, 30.0, 37.5), "tyre_seeds": (TYRE_SEEDS[0],)}
 #: the database grids a study can name (option ``edwl_grid``): "one_speed" is the cheapest
 #: database the traffic can use (every vehicle's loads from its 37.5 m/s run, scaled by speed
 #: below it), for end-to-end tests of the study, not for numbers
@@ -581,13 +628,24 @@ def subset(table: EdwlTable, speeds: tuple[float, ...], n_entries: int) -> EdwlT
     cut = {}
     for name in ("dfz", "dfy", "dfz0", "dfy0"):
         cut[name] = {t: a[:, :n_entries][:, :, pick] for t, a in getattr(table, name).items()}
+    kept = {c.case_id for c in _cases_of(table) if c.speed in set(speeds) and c.entry < n_entries}
     meta = {
         **table.meta,
         "speeds": list(speeds),
         "tyre_seeds": table.meta["tyre_seeds"][:n_entries],
+        "approach_m": {k: v for k, v in table.meta["approach_m"].items() if k in kept},
     }
     return EdwlTable(
         table.x, table.speeds[pick], table.lane_y, **cut,
         s_path={t: s[:n_entries] for t, s in table.s_path.items()},
         geometry=table.geometry, meta=meta,
     )  # fmt: skip
+
+
+def _cases_of(table: EdwlTable) -> list[EdwlCase]:
+    """The cases a table was built from (its metadata's grid, on its road and bridge)."""
+    m = table.meta
+    return plan(m["road"], speeds=tuple(m["speeds"]), lanes=tuple(m["lanes"]),
+                types=tuple(m["types"]), tyre_seeds=tuple(m["tyre_seeds"]),
+                spans=tuple(m["spans"]), bridge=m["bridge"], step=m["step"], dx=m["dx"],
+                smooth_types=tuple(m["smooth_types"]))  # fmt: skip

@@ -177,6 +177,38 @@ def test_initial_outputs_are_set_and_seed_reproduces():
     assert not np.array_equal(a.x, c.x)
 
 
+def test_a_reused_warm_up_gives_the_traffic_of_a_fresh_one(monkeypatch):
+    from fmus.traffic import model as traffic_model
+
+    cfg = replace(FAST, seed=11)
+    monkeypatch.setattr(traffic_model, "_WARM", {})
+    fresh = TrafficModel(cfg, (20, 20, 20))  # warms up and keeps the result
+    assert len(traffic_model._WARM) == 1
+    fresh.advance(30.0)  # moving one model on must not move the kept state
+    monkeypatch.setattr(traffic_model.ca, "step", _no_warm_up(traffic_model.ca.step, cfg))
+    again = TrafficModel(cfg, (20, 20, 20))  # from the kept state: no warm-up steps run
+    monkeypatch.undo()
+    monkeypatch.setattr(traffic_model, "_WARM", {})
+    reference = TrafficModel(cfg, (20, 20, 20))  # warmed up anew, nothing kept
+    for t in (0.5, 3.0, 12.25, 30.0):
+        again.advance(t)
+        reference.advance(t)
+        assert np.array_equal(again.x, reference.x) and np.array_equal(again.v, reference.v)
+        assert np.array_equal(again.active, reference.active)
+
+
+def _no_warm_up(step, cfg):
+    """``ca.step`` that fails when called as often as a warm-up needs."""
+    calls = {"n": 0}
+
+    def counted(*args):
+        calls["n"] += 1
+        assert calls["n"] < cfg.warmup_steps, "the warm-up ran again"
+        return step(*args)
+
+    return counted
+
+
 def test_time_cannot_run_backwards():
     model = TrafficModel(FAST, (20, 20, 30))
     model.advance(2.0)

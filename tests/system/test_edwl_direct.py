@@ -1,0 +1,82 @@
+"""The EDWL database's direct engine against the FMUs through the master, run for run.
+
+``orchestrator.studies.edwl_direct`` steps the physics the FMU adapters build, in process, in
+the master's Gauss–Seidel order; the reference is the same case through the built FMUs and
+``orchestrator.master`` (``edwl._run_fmu``). Same wheel loads and deflections to 1e-6 of their
+peak: the remaining difference is the Traffic FMU's position differing from x0 + v t in the
+last bit, which moves a wheel across an element boundary of the deck one step apart.
+The cases cover the truck (four wheels, "S" path, lateral deck coupling) on a rough road and on
+a smooth one, and the sedan, on a short two-span bridge the vehicle fully crosses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from orchestrator.errors import VbiError
+from orchestrator.studies import edwl
+from orchestrator.studies.edwl_direct import physics_of, run_direct
+from orchestrator.studies.systems import ssv
+
+ROAD = {"seed": 7, "roughness_mode": 2, "phi_n0_given": 32e-6}  # class B
+BRIDGE = {k: v for k, v in ssv("bridge_5span").items() if k != "supports"}
+SPANS = (20.0, 25.0)
+AGREE = 1e-6  # of the peak value, see the module docstring
+
+
+def short_case(vtype: int, smooth: bool = False) -> edwl.EdwlCase:
+    cases = edwl.plan(ROAD, speeds=(25.0,), lanes=(2,), types=(vtype,), tyre_seeds=(102,),
+                      spans=SPANS, bridge=BRIDGE, approach=10.0)  # fmt: skip
+    return next(c for c in cases if c.smooth == smooth)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("vtype", "smooth"), [(1, False), (1, True), (3, False)])
+def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth):
+    case = short_case(vtype, smooth)
+    direct, fmu = run_direct(case), edwl._run_fmu(case)
+    assert direct["steps"] == fmu["steps"] > 2000
+    np.testing.assert_allclose(direct["x"], fmu["x"], rtol=0, atol=1e-10)
+    for key in ("Fz", "Fy", "w_mid"):
+        ref = np.asarray(fmu[key])
+        peak = np.max(np.abs(ref))
+        if key == "Fy" and vtype != 1:
+            assert peak == 0.0 and not np.any(direct[key])  # a quarter car has no lateral force
+            continue
+        assert peak > 0
+        error = np.max(np.abs(np.asarray(direct[key]) - ref)) / peak
+        assert error < AGREE, f"{key}: {error:.2e} of the peak {peak:.4g}"
+    assert direct["s_path"] == pytest.approx(fmu["s_path"], rel=0, abs=0)
+    # the vehicle is really on the deck and shaking it: the check is not of zeros
+    assert np.max(np.abs(fmu["w_mid"])) > 1e-5
+
+
+@pytest.mark.slow
+def test_both_engines_give_one_case_result():
+    case = short_case(3)
+    a = edwl.run_edwl_case(case)
+    b = edwl.run_edwl_case(dataclasses.replace(case, engine="fmu"))
+    scale = np.max(np.abs(b["dFz"]))
+    assert np.max(np.abs(a["dFz"] - b["dFz"])) < AGREE * scale
+    assert a["w_mid_max_abs"] == pytest.approx(b["w_mid_max_abs"], rel=AGREE)
+
+
+def test_physics_of_builds_the_adapters_own_model():
+    road = physics_of("fmus/road/Road.py", ROAD, {"n_points": 2})
+    r, _ = road.model.query(np.array([1.0, 2.0]), np.array([0.0, 0.0]))
+    assert road.phi_n0 == pytest.approx(32e-6) and np.all(np.isfinite(r)) and np.any(r)
+
+
+def test_physics_of_names_a_bad_parameter_and_a_bad_value():
+    with pytest.raises(VbiError, match=r"fmus/road/Road.py: no parameter 'sead'"):
+        physics_of("fmus/road/Road.py", {"sead": 3})
+    with pytest.raises(VbiError, match="Bridge: parameter supports"):
+        physics_of("fmus/bridge/Bridge.py", dict(ssv("bridge_5span")), {"spans": [20.0, 25.0]})
+
+
+def test_an_unknown_engine_is_refused():
+    with pytest.raises(VbiError, match="engine 'fast' is not one of"):
+        edwl.plan(ROAD, speeds=(25.0,), engine="fast")
