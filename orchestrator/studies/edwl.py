@@ -565,8 +565,19 @@ def road_phi(road: dict[str, Any]) -> float:
     """phi(n0) (m^3/cycle) of the profile the Road FMU makes from these parameters.
 
     Asked of the Road FMU itself (one step of a one-component system), so the roughness
-    modes, the deterioration model and the cap are exactly the FMU's.
+    modes, the deterioration model and the cap are exactly the FMU's; kept per process (a
+    study case asks it three times, for its year's road and the database's).
     """
+    key = _canonical(dict(road))
+    if key not in _ROAD_PHI:
+        _ROAD_PHI[key] = _road_phi_of_the_fmu(road)
+    return _ROAD_PHI[key]
+
+
+_ROAD_PHI: dict[str, float] = {}
+
+
+def _road_phi_of_the_fmu(road: dict[str, Any]) -> float:
     from orchestrator.compose import SystemBuilder
     from orchestrator.master import CoSimulation, MasterOptions
     from orchestrator.record import MemoryRecorder

@@ -219,11 +219,10 @@ class StudyGrid:
 
 #: the README's main job: a few years, one α, one ρ, two traffic seeds on one road (one EDWL
 #: database to build), the quick database grid and 30 s of traffic per case. Years 1-10 lie
-#: inside the EDWL path's validity (four of them: enough for the fit), 15 and 20 beyond it
-#: (shown and flagged). Measured: 7.4 min on one 2-core machine, 27 min on a ~5x slower one
-#: (README), most of it the database, built once into build/edwl
+#: inside the EDWL path's validity (four of them: enough for the fit), 20 beyond it (shown and
+#: flagged). Wall times in the README; most of it is the database, built once into build/edwl
 QUICK_GRID = StudyGrid(
-    years=(1, 4, 7, 10, 15, 20),
+    years=(1, 4, 7, 10, 20),
     alphas=(0.0,),
     rhos=(0.15,),
     seeds=(0, 1),
@@ -614,7 +613,7 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="the README's quick study: years 1,4,7,10,15,20, alpha 0, rho 0.15, 2 seeds",
+        help="the README's quick study: years 1,4,7,10,20, alpha 0, rho 0.15, 2 seeds",
     )
     p.add_argument(
         "--years",
