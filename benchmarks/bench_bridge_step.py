@@ -30,6 +30,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from results_file import publish  # noqa: E402
+
 from fmus.bridge.model import BridgeModel, point_operator  # noqa: E402
 from orchestrator.build import build_fmu  # noqa: E402
 from orchestrator.fmu import FmuDescription, FmuInstance  # noqa: E402
@@ -146,10 +148,7 @@ def main() -> None:
         f"({(total - arithmetic) / total:.0%})",
         f"{'  per slot':40s} {(total - arithmetic) / args.slots:10.3f}",
     ]
-    text = "\n".join(lines) + "\n"
-    print(text, end="")
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    publish(lines, OUT)
 
 
 if __name__ == "__main__":

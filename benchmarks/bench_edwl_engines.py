@@ -25,6 +25,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from results_file import publish  # noqa: E402
+
 from fmus.wheelloads.model import TYPE_NAMES  # noqa: E402
 from orchestrator.studies import edwl  # noqa: E402
 from orchestrator.studies.cases import database_road  # noqa: E402
@@ -69,10 +71,7 @@ def main() -> None:
         print(lines[-1], flush=True)
     lines += ["", f"all three: fmu {total['fmu']:.1f} s, direct {total['direct']:.1f} s, "
               f"ratio {total['fmu'] / total['direct']:.2f}"]  # fmt: skip
-    text = "\n".join(lines) + "\n"
-    print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    publish(lines, OUT)
 
 
 if __name__ == "__main__":

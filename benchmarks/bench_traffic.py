@@ -27,6 +27,7 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from results_file import publish  # noqa: E402
 
 from fmus.traffic import ca  # noqa: E402
 from fmus.traffic.model import TrafficConfig, TrafficModel  # noqa: E402
@@ -119,10 +120,7 @@ def main() -> None:
         f"  FMU doStep + get x, v, y, active      {fmu_io * 1e6:8.1f} us",
         f"  FMU exitInitializationMode (warm-up 630 steps)  {t_init * 1e3:.0f} ms",
     ]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    publish(lines, OUT)
 
 
 if __name__ == "__main__":

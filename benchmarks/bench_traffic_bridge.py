@@ -27,6 +27,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from results_file import publish  # noqa: E402
+
 from fmus.wheelloads.model import EdwlTable, default_geometries  # noqa: E402
 from orchestrator import fmu as fmu_module  # noqa: E402
 from orchestrator.master import CoSimulation, MasterOptions  # noqa: E402
@@ -149,10 +151,7 @@ def main() -> None:
         edwl = runs[name]["stepping"] / runs[name]["stop"]
         lines.append(f"speed-up of {name} over coupled (stepping, per simulated s): "
                      f"{coupled / edwl:.1f}")  # fmt: skip
-    text = "\n".join(lines) + "\n"
-    print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    publish(lines, OUT)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ sys.path.insert(0, str(REPO))
 
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from results_file import publish  # noqa: E402
 
 from fmus.vehicles.contact import VehicleInputs  # noqa: E402
 from fmus.vehicles.moving_load import MovingLoadModel  # noqa: E402
@@ -148,10 +149,7 @@ def main() -> None:
         f"{per_fleet_step * 1e3:.2f} ms per communication step "
         f"({per_fleet_step / 1e-3:.1f} x slower than real time at 1 ms)",
     ]
-    text = "\n".join(lines) + "\n"
-    print(text, end="")
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    publish(lines, OUT)
 
 
 if __name__ == "__main__":

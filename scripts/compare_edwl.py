@@ -468,18 +468,15 @@ def main() -> None:
     else:
         database = edwl.build_database(database, road, n_workers=args.workers, keep_cases=True)
     table = edwl.load_database(database)
-    if args.grid:
-        grid = grid_effect(database, road, args)
-        (OUT / "grid.json").write_text(json.dumps(grid, indent=2, default=float))
-        (OUT / "grid.md").write_text(grid_markdown(grid))
-        print(grid_markdown(grid))
-        return
-    if args.jitter:
-        jitter = speed_jitter(database, road, args)
-        (OUT / "jitter.json").write_text(json.dumps(jitter, indent=2, default=float))
-        (OUT / "jitter.md").write_text(jitter_markdown(jitter))
-        print(jitter_markdown(jitter))
-        return
+    # the single measurements: results/edwl_compare/<name>.json and .md, nothing else
+    for name, measure, write_markdown in (("grid", grid_effect, grid_markdown),
+                                          ("jitter", speed_jitter, jitter_markdown)):  # fmt: skip
+        if getattr(args, name):
+            result = measure(database, road, args)
+            (OUT / f"{name}.json").write_text(json.dumps(result, indent=2, default=float))
+            (OUT / f"{name}.md").write_text(write_markdown(result))
+            print(write_markdown(result))
+            return
     out: dict = {"road": road, "seed": args.seed, "stop": args.stop, "database": str(database),
                  "database_build_s": table.meta.get("build", {}).get("wall_time_s")}  # fmt: skip
     if args.platoon_only:

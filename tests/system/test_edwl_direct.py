@@ -80,3 +80,13 @@ def test_physics_of_names_a_bad_parameter_and_a_bad_value():
 def test_an_unknown_engine_is_refused():
     with pytest.raises(VbiError, match="engine 'fast' is not one of"):
         edwl.plan(ROAD, speeds=(25.0,), engine="fast")
+
+
+def test_the_command_line_offers_both_engines(capsys):
+    from orchestrator.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["edwl", "build", "--engine", "fast"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--engine: invalid choice: 'fast' (choose from 'direct', 'fmu')" in err
