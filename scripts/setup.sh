@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Set-up shared by the README's commands: virtual environment, the package, built FMUs.
+#   bash scripts/setup.sh        the package and what it runs on (the main job)
+#   bash scripts/setup.sh test   the same with the test tools (pytest, pycba, libcosimpy, ...)
 # Idempotent: re-running skips what is already done (pip install only when pyproject changes,
 # FMU builds only when their sources change).
 set -euo pipefail
@@ -12,10 +14,16 @@ fi
 if [ ! -x .venv/bin/python ]; then
   "$PYTHON" -m venv .venv
 fi
-stamp=".venv/.installed-$(sha256sum pyproject.toml | cut -c1-16)"
-if [ ! -f "$stamp" ]; then
+digest=$(sha256sum pyproject.toml | cut -c1-16)
+with_tests=".venv/.installed-test-$digest"
+if [ "${1:-}" = test ]; then
+  spec=".[test]" stamp="$with_tests"
+else
+  spec="." stamp=".venv/.installed-$digest"
+fi
+if [ ! -f "$stamp" ] && [ ! -f "$with_tests" ]; then
   .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -e ".[test]"
+  .venv/bin/python -m pip install --quiet -e "$spec"
   touch "$stamp"
 fi
 .venv/bin/vbi build
