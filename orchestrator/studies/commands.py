@@ -152,7 +152,7 @@ def _configure_edwl(p: argparse.ArgumentParser) -> None:
     b.add_argument(
         "--engine", choices=("direct", "fmu"), default="direct",
         help="direct: the FMUs' physics stepped in process (default, 2-3x faster); fmu: the "
-        "FMUs through the master (same loads to 1e-6)",
+        "FMUs through the master (same loads to 5e-5 of their peak)",
     )  # fmt: skip
     b.add_argument("--out", type=Path, default=None, help="NPZ (default results/edwl/...)")
     b.add_argument("--no-progress", action="store_true")

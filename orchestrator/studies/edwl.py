@@ -214,7 +214,7 @@ def run_edwl_case(case: EdwlCase, workdir: Path | None = None) -> dict[str, Any]
 
     ``case.engine`` "direct" steps the FMUs' physics in this process
     (``orchestrator.studies.edwl_direct``), "fmu" the FMUs through the master; both give the
-    same loads to rounding.
+    same loads to 5e-5 of their peak (tests/system/test_edwl_direct.py).
 
     Returns
     -------
@@ -453,7 +453,7 @@ def build_database(
         Keep the per-case records (``<out>.cases/``) after assembling the NPZ.
     engine : str
         How the runs are made (``ENGINES``): "direct" (default) or "fmu". Both give the same
-        loads to rounding, so a database is reused whichever engine built it.
+        loads (to 5e-5 of their peak), so a database is reused whichever engine built it.
     """
     out = Path(out)
     cases = plan(

@@ -14,8 +14,9 @@ order and with the input timing the Gauss–Seidel master gives this system (doc
     road:    elevation and slope at the wheels' positions at t+h
     bridge:  steps t -> t+h under the wheel loads at t+h
 
-The loads agree with the FMU run to rounding (tests/system/test_edwl_direct.py). The FMU
-engine stays the reference, and the only choice when a component is another tool's FMU.
+The loads agree with the FMU run to 5e-5 of their peak, to round-off on a smooth road
+(tests/system/test_edwl_direct.py). The FMU engine stays the reference, and the only choice
+when a component is another tool's FMU.
 """
 
 from __future__ import annotations
