@@ -34,6 +34,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from results_file import publish  # noqa: E402
+
 from orchestrator.studies import cases  # noqa: E402
 from orchestrator.studies.study import QUICK_GRID  # noqa: E402
 
@@ -88,6 +90,15 @@ def run_once(workers: int, args: argparse.Namespace, root: Path) -> dict:
     }
 
 
+def cases_of_axes(args: argparse.Namespace) -> list:
+    """The cases the grid's axes name, as ``vbi study`` would run them."""
+    from orchestrator.studies.study import parse_float_list, parse_int_list
+
+    years = parse_int_list(args.years)
+    alphas, rhos = parse_float_list(args.alphas), parse_float_list(args.rhos)
+    return [(y, a, r, k) for y in years for a in alphas for r in rhos for k in range(args.seeds)]
+
+
 def _built_after(path: Path, epoch: float) -> bool:
     return path.stat().st_mtime >= epoch
 
@@ -96,6 +107,39 @@ def _database_build_time(path: Path) -> float:
     from fmus.wheelloads.model import EdwlTable
 
     return float(EdwlTable.load(path).meta["build"]["wall_time_s"])
+
+
+def stopped_run(study: Path, workers: int, total: int) -> list[str]:
+    """What a study folder left by a stopped run measured: its finished cases, by (alpha, rho).
+
+    Wall time is the span from the study's start (study.json) to its last case file; the
+    cases left are projected at the mean case time of their rho over the finished cases.
+    """
+    start = (study / "study.json").stat().st_mtime
+    cells: dict[tuple[float, float], list[float]] = {}
+    last = start
+    for path in sorted((study / "cases").glob("*.json")):
+        record = json.loads(path.read_text())
+        key = (record["case"]["alpha"], record["case"]["rho"])
+        cells.setdefault(key, []).append(record["meta"]["wall_time_s"])
+        last = max(last, path.stat().st_mtime)
+    done = sum(len(v) for v in cells.values())
+    by_rho: dict[float, list[float]] = {}
+    for (_, rho), times in cells.items():
+        by_rho.setdefault(rho, []).extend(times)
+    per_cell = total // max(len({a for a, _ in cells}) * len(by_rho), 1)
+    left = sum(max(per_cell - len(cells.get((a, r), [])), 0) * sum(t) / len(t)
+               for r, t in by_rho.items() for a in {a for a, _ in cells})  # fmt: skip
+    wall = last - start
+    lines = [f"stopped study {study}: {done} of {total} cases finished in {wall:.0f} s on "
+             f"{workers} workers (study start to its last case file)", "",
+             f"{'alpha':>6} {'rho':>5} {'cases':>6} {'s/case':>7}"]  # fmt: skip
+    for (a, r), times in sorted(cells.items()):
+        lines.append(f"{a:6g} {r:5g} {len(times):6d} {sum(times) / len(times):7.1f}")
+    lines += ["", f"the {total - done} cases left, at the mean s/case of their rho: about "
+              f"{left / workers:.0f} s more on {workers} workers; the whole grid about "
+              f"{(wall + left / workers) / 60:.0f} min"]  # fmt: skip
+    return lines
 
 
 def main() -> None:
@@ -112,8 +156,16 @@ def main() -> None:
     p.add_argument(
         "--report-only", action="store_true", help="re-print the last results of this --tag"
     )
+    p.add_argument(
+        "--stopped", type=Path, default=None, help="only summarise a stopped run's study folder"
+    )
     args = p.parse_args()
     out = RESULTS / f"study_{args.tag}"
+    if args.stopped is not None:
+        workers = int(args.workers.split(",")[-1])
+        total = len(cases_of_axes(args))
+        publish(stopped_run(args.stopped, workers, total), out.with_name(out.name + "_stopped.txt"))
+        return
     if args.report_only:
         rows = json.loads(out.with_suffix(".json").read_text())
     else:
