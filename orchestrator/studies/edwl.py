@@ -184,6 +184,11 @@ class EdwlCase:
     def grid(self) -> np.ndarray:
         return self.x_lo + self.dx * np.arange(self.n_x)
 
+    @property
+    def stop_time(self) -> float:
+        """Run length, s: from the approach's start until the front axle passes the grid's end."""
+        return (float(self.grid[-1]) + self.approach) / self.speed + self.step
+
 
 def single_vehicle_system(case: EdwlCase) -> Any:
     """The SystemBuilder of one case: one vehicle, the road, the bridge (convoy_system)."""
@@ -195,12 +200,11 @@ def single_vehicle_system(case: EdwlCase) -> Any:
         params["seed"] = int(case.tyre_seed)
     x0 = -case.approach
     x_end = float(case.grid[-1])
-    stop = (x_end - x0) / case.speed + case.step
     vehicle = Vehicle(model, params, lane=case.lane, speed=case.speed, x0=x0, vtype=case.vtype)
     return convoy_system(
         f"edwl_{case.case_id}",
         [vehicle],
-        stop=stop,
+        stop=case.stop_time,
         step=case.step,
         spans=list(case.spans),
         bridge_parameters=json.loads(case.bridge),

@@ -92,8 +92,7 @@ def run_direct(case: Any) -> dict[str, Any]:
 
     h, v = case.step, case.speed
     x0 = -case.approach
-    stop = (float(case.grid[-1]) - x0) / v + h
-    n_steps = int(round(stop / h))  # as the master counts them
+    n_steps = int(round(case.stop_time / h))  # as the master counts them
     lane_y = TrafficConfig().lane_y[case.lane - 1]
     zeros = np.zeros(n_wheels)
 
