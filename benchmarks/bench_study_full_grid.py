@@ -109,36 +109,51 @@ def _database_build_time(path: Path) -> float:
     return float(EdwlTable.load(path).meta["build"]["wall_time_s"])
 
 
-def stopped_run(study: Path, workers: int, total: int) -> list[str]:
-    """What a study folder left by a stopped run measured: its finished cases, by (alpha, rho).
+def folder_run(study: Path, workers: int, total: int) -> list[str]:
+    """What a study folder measured, finished or stopped, in one run or resumed over several.
 
-    Wall time is the span from the study's start (study.json) to its last case file; the
-    cases left are projected at the mean case time of their rho over the finished cases.
+    Each case file holds the case's wall time and its write time, so case i ran over
+    [written_i - wall_i, written_i]; the sweep's wall time is the length of the union of
+    those intervals (time with a case running: a pause between a stopped run and its resume
+    is not counted, nor each run's start-up). Cases left are projected at the mean case time
+    of their rho over the finished cases.
     """
-    start = (study / "study.json").stat().st_mtime
     cells: dict[tuple[float, float], list[float]] = {}
-    last = start
+    intervals = []
     for path in sorted((study / "cases").glob("*.json")):
         record = json.loads(path.read_text())
         key = (record["case"]["alpha"], record["case"]["rho"])
-        cells.setdefault(key, []).append(record["meta"]["wall_time_s"])
-        last = max(last, path.stat().st_mtime)
+        wall = record["meta"]["wall_time_s"]
+        cells.setdefault(key, []).append(wall)
+        written = path.stat().st_mtime
+        intervals.append((written - wall, written))
+    spans: list[list[float]] = []
+    for start, end in sorted(intervals):
+        if spans and start <= spans[-1][1]:
+            spans[-1][1] = max(spans[-1][1], end)
+        else:
+            spans.append([start, end])
+    busy = sum(end - start for start, end in spans)
     done = sum(len(v) for v in cells.values())
+    case_s = sum(sum(v) for v in cells.values())
     by_rho: dict[float, list[float]] = {}
     for (_, rho), times in cells.items():
         by_rho.setdefault(rho, []).extend(times)
     per_cell = total // max(len({a for a, _ in cells}) * len(by_rho), 1)
     left = sum(max(per_cell - len(cells.get((a, r), [])), 0) * sum(t) / len(t)
                for r, t in by_rho.items() for a in {a for a, _ in cells})  # fmt: skip
-    wall = last - start
-    lines = [f"stopped study {study}: {done} of {total} cases finished in {wall:.0f} s on "
-             f"{workers} workers (study start to its last case file)", "",
+    lines = [f"study {study}: {done} of {total} cases finished on {workers} workers in "
+             f"{len(spans)} run(s) of " + " + ".join(f"{e - s:.0f}" for s, e in spans)
+             + f" s = {busy:.0f} s ({busy / 60:.1f} min) with a case running; the cases' own "
+             f"times add up to {case_s:.0f} s, so the workers were busy "
+             f"{100 * case_s / (workers * busy):.0f} % of it", "",
              f"{'alpha':>6} {'rho':>5} {'cases':>6} {'s/case':>7}"]  # fmt: skip
     for (a, r), times in sorted(cells.items()):
         lines.append(f"{a:6g} {r:5g} {len(times):6d} {sum(times) / len(times):7.1f}")
-    lines += ["", f"the {total - done} cases left, at the mean s/case of their rho: about "
-              f"{left / workers:.0f} s more on {workers} workers; the whole grid about "
-              f"{(wall + left / workers) / 60:.0f} min"]  # fmt: skip
+    if done < total:
+        lines += ["", f"the {total - done} cases left, at the mean s/case of their rho: about "
+                  f"{left / workers:.0f} s more on {workers} workers; the whole grid about "
+                  f"{(busy + left / workers) / 60:.0f} min"]  # fmt: skip
     return lines
 
 
@@ -157,14 +172,17 @@ def main() -> None:
         "--report-only", action="store_true", help="re-print the last results of this --tag"
     )
     p.add_argument(
-        "--stopped", type=Path, default=None, help="only summarise a stopped run's study folder"
+        "--folder",
+        type=Path,
+        default=None,
+        help="only summarise a study folder left by a finished, stopped or resumed run",
     )
     args = p.parse_args()
     out = RESULTS / f"study_{args.tag}"
-    if args.stopped is not None:
+    if args.folder is not None:
         workers = int(args.workers.split(",")[-1])
         total = len(cases_of_axes(args))
-        publish(stopped_run(args.stopped, workers, total), out.with_name(out.name + "_stopped.txt"))
+        publish(folder_run(args.folder, workers, total), out.with_name(out.name + "_folder.txt"))
         return
     if args.report_only:
         rows = json.loads(out.with_suffix(".json").read_text())

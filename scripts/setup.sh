@@ -22,8 +22,13 @@ else
   spec="." stamp=".venv/.installed-$digest"
 fi
 if [ ! -f "$stamp" ] && [ ! -f "$with_tests" ]; then
-  .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -e "$spec"
+  # uv (from PyPI) installs the same packages as pip, in parallel: 13 s instead of 79 s in a
+  # fresh venv here (README, "Set-up"); pip does it if uv cannot be had
+  if .venv/bin/python -m pip install --quiet uv; then
+    .venv/bin/python -m uv pip install --quiet --python .venv/bin/python -e "$spec"
+  else
+    .venv/bin/python -m pip install --quiet -e "$spec"
+  fi
   touch "$stamp"
 fi
 .venv/bin/vbi build

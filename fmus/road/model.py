@@ -262,6 +262,10 @@ class RoadConfig:
         prof.check_seed(self.seed)
 
 
+_POWERS = np.arange(4.0)  # t^0 ... t^3 of a cubic
+_DERIVATIVE = np.arange(1.0, 4.0)  # d/dt of c1 t + c2 t^2 + c3 t^3 = c1 + 2 c2 t + 3 c3 t^2
+
+
 class RoadModel:
     """Profiles of all wheel tracks on a grid, queried by (x, y).
 
@@ -317,6 +321,10 @@ class RoadModel:
         order = np.argsort(self.track_y, kind="stable")
         self._order = order
         self._y_sorted = self.track_y[order]
+        gaps = np.diff(self._y_sorted)
+        # 1/(gap to the next track) per sorted track; 0 for the last (no track beyond it)
+        self._inverse_gaps = np.append(np.where(gaps > 0, 1.0 / np.where(gaps > 0, gaps, 1), 0), 0)
+        self._cubic_table: np.ndarray | None = None  # built on the first query (_cubics)
         self.out_of_range = 0
 
     def _blend_measured(self, m: meas.MeasuredProfile) -> None:
@@ -352,28 +360,18 @@ class RoadModel:
             self.s[i, lo:hi] = weight * s_m + (1.0 - weight) * s_s + dweight * (r_m - r_s)
 
     # ------------------------------------------------------------------ queries
-    def _along(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Cubic Hermite interpolation of every track at x: r (T, P) and dr/dx (T, P).
+    def _cubics(self) -> np.ndarray:
+        """Each grid interval's cubic r = c0 + c1 t + c2 t² + c3 t³, t in [0, 1]; (T·(N-1), 4).
 
-        Outside [x_min, x_max] the end value holds with zero slope (counted in
-        ``out_of_range``): vehicles are meant to start and end on the modelled road.
+        The cubic Hermite interpolant of a track's r and dr/dx between grid points i and i+1,
+        written in powers of t = (x - x_i)/dx, so that a query is one row lookup per point.
         """
-        n = self.x_grid.size
-        u = (x - self.x0) / self.dx
-        outside = (u < 0) | (u > n - 1)
-        if np.any(outside):
-            self.out_of_range += int(np.count_nonzero(outside))
-            u = clip(u, 0.0, n - 1)
-        i = clip(np.floor(u).astype(np.int64), 0, n - 2)
-        t = u - i
-        t2, t3 = t * t, t * t * t
-        h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
-        d00, d10, d01, d11 = 6 * t2 - 6 * t, 3 * t2 - 4 * t + 1, -6 * t2 + 6 * t, 3 * t2 - 2 * t
-        r0, r1 = self.r[:, i], self.r[:, i + 1]
-        s0, s1 = self.s[:, i] * self.dx, self.s[:, i + 1] * self.dx
-        r = h00 * r0 + h10 * s0 + h01 * r1 + h11 * s1
-        drdx = (d00 * r0 + d10 * s0 + d01 * r1 + d11 * s1) / self.dx
-        return r, np.where(outside, 0.0, drdx)
+        if self._cubic_table is None:
+            r0, r1 = self.r[:, :-1], self.r[:, 1:]
+            s0, s1 = self.s[:, :-1] * self.dx, self.s[:, 1:] * self.dx
+            c = np.stack([r0, s0, 3 * (r1 - r0) - 2 * s0 - s1, 2 * (r0 - r1) + s0 + s1], -1)
+            self._cubic_table = c.reshape(-1, 4)
+        return self._cubic_table
 
     def track_weights(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For each lateral position: two track indices and the weight of the first.
@@ -383,33 +381,50 @@ class RoadModel:
         """
         ys = self._y_sorted
         j = clip(np.searchsorted(ys, y, side="right") - 1, 0, ys.size - 1)
-        j2 = np.minimum(j + 1, ys.size - 1)
-        span = ys[j2] - ys[j]
-        frac = np.where(span > 0, (y - ys[j]) / np.where(span > 0, span, 1.0), 0.0)
-        frac = clip(frac, 0.0, 1.0)
+        frac = clip((y - ys[j]) * self._inverse_gaps[j], 0.0, 1.0)
         if self.config.lateral == "nearest":
             frac = (frac >= 0.5).astype(float)
-        return self._order[j], self._order[j2], 1.0 - frac
+        return self._order[j], self._order[np.minimum(j + 1, ys.size - 1)], 1.0 - frac
 
     def query(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Elevation r (m) and slope dr/dx (1) at points (x, y) in m; arrays of one shape."""
+        """Elevation r (m) and slope dr/dx (1) at points (x, y) in m; arrays of one shape.
+
+        Along x: cubic Hermite interpolation of a track's r and dr/dx on its grid
+        (``_cubics``); across: the two tracks either side of y, weighted (``track_weights``),
+        which blend the cubics' coefficients (the interpolation is linear in them). Outside
+        [x_min, x_max] the end value holds with zero slope (counted in ``out_of_range``):
+        vehicles are meant to start and end on the modelled road.
+        """
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         if x.shape != y.shape:
             raise ValueError(f"Road: x has shape {x.shape} but y has shape {y.shape}")
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        if not math.isfinite(float(x.sum()) + float(y.sum())):
             bad = np.flatnonzero(~(np.isfinite(x) & np.isfinite(y)))[0]
             raise ValueError(
                 f"Road: point[{bad + 1}] has x = {float(x.flat[bad])!r}, "
                 f"y = {float(y.flat[bad])!r} m: not finite"
             )
         xf, yf = x.ravel(), y.ravel()
-        r_all, s_all = self._along(xf)
+        n_cells = self.x_grid.size - 1
+        u = (xf - self.x0) / self.dx
+        outside = None
+        if u.size and not (u.min() >= 0.0 and u.max() <= n_cells):
+            outside = (u < 0) | (u > n_cells)
+            self.out_of_range += int(np.count_nonzero(outside))
+            u = clip(u, 0.0, n_cells)
+        i = np.minimum(u.astype(np.int64), n_cells - 1)  # u >= 0: truncation is the floor
+        t = u - i
         a, b, wa = self.track_weights(yf)
-        cols = np.arange(xf.size)
-        r = wa * r_all[a, cols] + (1 - wa) * r_all[b, cols]
-        s = wa * s_all[a, cols] + (1 - wa) * s_all[b, cols]
-        return r.reshape(x.shape), s.reshape(x.shape)
+        cubics = self._cubics()
+        ca, cb = cubics[a * n_cells + i], cubics[b * n_cells + i]
+        c = cb + wa[:, None] * (ca - cb)
+        powers = t[:, None] ** _POWERS
+        r = np.einsum("pk,pk->p", c, powers)
+        drdx = np.einsum("pk,pk->p", c[:, 1:], powers[:, :3] * _DERIVATIVE) / self.dx
+        if outside is not None:
+            drdx[outside] = 0.0
+        return r.reshape(x.shape), drdx.reshape(x.shape)
 
     def track(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Grid x (m), elevation r (m) and slope (1) of the track called ``name``."""
