@@ -15,9 +15,11 @@ alone (synthetic cases), see bench_study_scaling.py.
     .venv/bin/python benchmarks/bench_study_full_grid.py [--tag full_grid] [--workers 1,2]
         [--years 1-20] [--alphas 0,0.03,0.05] [--rhos 0.07,0.15,0.30] [--seeds 1]
         [--option KEY=VALUE ...] [--fresh-cache] [--keep DIR] [--report-only]
+    .venv/bin/python benchmarks/bench_study_full_grid.py --folder DIR/study-2w --workers 2
+        (only the summary of a study folder: finished, stopped, or resumed over several runs)
 
-Measured (benchmarks/results/study_grid_slice.txt): the 20-case slice years 1-20 x alpha 0 x
-rho 0.15 x 1 seed, and the full grid projected from its time per case.
+Measured: the full grid of one seed on 2 workers (benchmarks/results/study_full_grid_folder.txt,
+its tables in study_full_grid/), slices on 1 and 2 workers (study_grid_slice*.txt).
 """
 
 from __future__ import annotations

@@ -30,6 +30,8 @@ from fmus.traffic.convoy import parse_convoy
 from fmus.traffic.kinematics import eval_quintic, evaluate, interval_speeds, quintic_to_rest
 from fmus.traffic.slots import SlotTable
 
+_CA = ca.CAParams()  # the automaton's defaults
+
 C = "Traffic"
 
 
@@ -48,17 +50,18 @@ class TrafficConfig:
     approach_length: float = 1005.0  # m, road before the bridge
     bridge_length: float = 350.0  # m
     exit_length: float = 1005.0  # m, road after the bridge
-    n_lanes: int = 2
-    vmax: tuple[int, int, int] = (5, 5, 5)  # cells/step, heavy, light, car
-    lengths: tuple[int, int, int] = (3, 2, 1)  # cells
-    mix: tuple[float, float, float] = (0.2, 0.3, 0.5)
-    p_slow: float = 0.25
-    lambda1: float = 0.2
-    lambda2: float = 0.05
-    nnn_scale: str = "ratio"
-    lane_change: bool = True
-    p_change: float = 0.8
-    boundary: str = "ring"  # "ring" | "open"
+    # the automaton's rules: its own defaults (fmus/traffic/ca.py, CAParams), not repeated here
+    n_lanes: int = _CA.n_lanes
+    vmax: tuple[int, int, int] = _CA.vmax  # cells/step, heavy, light, car
+    lengths: tuple[int, int, int] = _CA.lengths  # cells
+    mix: tuple[float, float, float] = _CA.mix
+    p_slow: float = _CA.p_slow
+    lambda1: float = _CA.lambda1
+    lambda2: float = _CA.lambda2
+    nnn_scale: str = _CA.nnn_scale
+    lane_change: bool = _CA.lane_change
+    p_change: float = _CA.p_change
+    boundary: str = _CA.boundary  # "ring" | "open"
     arrival_rate: float = 0.3  # veh/s per lane (open road)
     warmup_factor: float = 10.0  # warm-up steps = factor x cells of all lanes
     zone_start: float = -100.0  # m
