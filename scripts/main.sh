@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job: set up, then the quick service-year impact-factor study (years 1, 4, 7, 10, 20;
+# The main job: set up, then the quick service-year impact-factor study (years 1, 4, 7, 10;
 # alpha 0; median traffic rho = 0.15; two traffic seeds on one road; EDWL path), ending with
 # results/quick/report.html. The README gives the measured wall time; most of it builds the
 # EDWL database once (build/edwl/, reused by later runs). Extra arguments go to `vbi study`.

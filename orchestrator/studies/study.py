@@ -218,11 +218,12 @@ class StudyGrid:
 
 
 #: the README's main job: a few years, one α, one ρ, two traffic seeds on one road (one EDWL
-#: database to build), the quick database grid and 30 s of traffic per case. Years 1-10 lie
-#: inside the EDWL path's validity (four of them: enough for the fit), 20 beyond it (shown and
-#: flagged). Wall times in the README; most of it is the database, built once into build/edwl
+#: database to build), the quick database grid and 30 s of traffic per case. Four years, all
+#: inside the EDWL path's validity (1-10): enough for the fit. Later years are flagged on this
+#: path and give no number (the full grid shows them); a fifth, flagged year cost 20 % of the
+#: cases. Wall times in the README; most of it is the database, built once into build/edwl
 QUICK_GRID = StudyGrid(
-    years=(1, 4, 7, 10, 20),
+    years=(1, 4, 7, 10),
     alphas=(0.0,),
     rhos=(0.15,),
     seeds=(0, 1),
@@ -613,7 +614,7 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="the README's quick study: years 1,4,7,10,20, alpha 0, rho 0.15, 2 seeds",
+        help="the README's quick study: years 1,4,7,10, alpha 0, rho 0.15, 2 seeds",
     )
     p.add_argument(
         "--years",
