@@ -92,13 +92,12 @@ def run_once(workers: int, args: argparse.Namespace, root: Path) -> dict:
     }
 
 
-def cases_of_axes(args: argparse.Namespace) -> list:
-    """The cases the grid's axes name, as ``vbi study`` would run them."""
+def n_cases_of_axes(args: argparse.Namespace) -> int:
+    """How many cases the grid's axes name, as ``vbi study`` would run them."""
     from orchestrator.studies.study import parse_float_list, parse_int_list
 
-    years = parse_int_list(args.years)
-    alphas, rhos = parse_float_list(args.alphas), parse_float_list(args.rhos)
-    return [(y, a, r, k) for y in years for a in alphas for r in rhos for k in range(args.seeds)]
+    axes = (parse_int_list(args.years), parse_float_list(args.alphas), parse_float_list(args.rhos))
+    return len(axes[0]) * len(axes[1]) * len(axes[2]) * args.seeds
 
 
 def _built_after(path: Path, epoch: float) -> bool:
@@ -183,7 +182,7 @@ def main() -> None:
     out = RESULTS / f"study_{args.tag}"
     if args.folder is not None:
         workers = int(args.workers.split(",")[-1])
-        total = len(cases_of_axes(args))
+        total = n_cases_of_axes(args)
         publish(folder_run(args.folder, workers, total), out.with_name(out.name + "_folder.txt"))
         return
     if args.report_only:

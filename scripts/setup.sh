@@ -23,7 +23,7 @@ else
 fi
 if [ ! -f "$stamp" ] && [ ! -f "$with_tests" ]; then
   # uv (from PyPI) installs the same packages as pip, in parallel: 13 s instead of 79 s in a
-  # fresh venv here (README, "Set-up"); pip does it if uv cannot be had
+  # fresh venv here (README, "Dependencies and why"); pip does it if uv cannot be had
   if .venv/bin/python -m pip install --quiet uv; then
     .venv/bin/python -m uv pip install --quiet --python .venv/bin/python -e "$spec"
   else

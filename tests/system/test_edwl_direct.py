@@ -52,7 +52,6 @@ def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth):
             continue
         assert peak > 0
         error = np.max(np.abs(np.asarray(direct[key]) - ref)) / peak
-        print(f"type {vtype} smooth {smooth} {key}: {error:.2e} of the peak {peak:.4g}")
         assert error < AGREE, f"{key}: {error:.2e} of the peak {peak:.4g}"
     assert direct["s_path"] == pytest.approx(fmu["s_path"], rel=0, abs=0)
     # the vehicle is really on the deck and shaking it: the check is not of zeros
