@@ -1,8 +1,9 @@
 """Cost of one EDWL database run: the direct engine against the FMUs through the master.
 
-One single-vehicle run of each type (truck, light truck, sedan) over the 5-span bridge on the
-study road's class-A roughness, lane 1, at one speed of the database grid, 1 ms steps, the
-database's 150 m approach: exactly a case of the main job's database. Each case runs with both
+One single-vehicle run of each type (truck, light truck, sedan) on the study road's class-A
+roughness, lane 1, at one speed of the database grid, 1 ms steps, the database's 150 m
+approach, the truck over the 5-span bridge and the quarter cars over a rigid deck
+(edwl.COUPLED_TYPES): exactly a case of the main job's database. Each case runs with both
 engines (orchestrator.studies.edwl: "fmu" = the built FMUs stepped by orchestrator.master,
 "direct" = the same physics stepped in process, orchestrator.studies.edwl_direct), one after
 the other in this process, so the ratio is measured on one machine under one load. The
@@ -44,8 +45,9 @@ def main() -> None:
     cases = edwl.plan(road, speeds=(args.speed,), lanes=(1,), tyre_seeds=(edwl.TYRE_SEEDS[0],),
                       approach=args.approach, smooth_types=())  # fmt: skip
     lines = [
-        f"EDWL database run, one vehicle over the 5-span bridge at {args.speed:g} m/s, "
-        f"{args.approach:g} m approach, 1 ms steps, lane 1, study road (class A)",
+        f"EDWL database run, one vehicle at {args.speed:g} m/s (the truck over the 5-span "
+        f"bridge, the quarter cars over a rigid deck), {args.approach:g} m approach, 1 ms steps, "
+        "lane 1, study road (class A)",
         "engines run one after the other in one process; wall time of the whole run",
         "",
         f"{'vehicle':12s} {'steps':>7s} {'fmu (s)':>9s} {'direct (s)':>11s} {'fmu/direct':>11s}"

@@ -176,12 +176,20 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
         else "fully coupled: every vehicle its own FMU on the road of the year",
         "road roughness capped at the top of class E (2.048e-3 m^3) where eq. 24 exceeds it",
     ]
-    if spec.path == "edwl" and grid == "quick":
+    if spec.path == "edwl" and grid.startswith("quick"):
         result["assumptions"].append(
             "quick EDWL grid (speeds 22.5-37.5 m/s, one tyre-path entry): slower vehicles get "
             "the 22.5 m/s loads scaled to zero at rest; max deflections within 0.03 % of the "
             "finer grid at rho 0.15, 1.3 % at rho 0.30 (docs/traffic_on_bridge.md section 7)"
         )
+    if table is not None:
+        rigid = sorted(set(table.types) - set(table.meta.get("coupled_types", table.types)))
+        if rigid:
+            result["assumptions"].append(
+                f"database runs of vehicle types {rigid} over a rigid deck (their loads feel the "
+                "bridge by 1-2 % rms; IM within 0.001 of coupled runs in the quick study, "
+                "docs/traffic_on_bridge.md section 3)"
+            )
     return result
 
 

@@ -141,12 +141,17 @@ def write_scenario_ssv(builder: object, path: Path) -> Path:
 # ------------------------------------------------------------------ vbi edwl
 def _configure_edwl(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
-    b = sub.add_parser("build", help="single-vehicle coupled runs -> dynamic wheel loads (NPZ)")
+    b = sub.add_parser("build", help="single-vehicle runs -> dynamic wheel loads (NPZ)")
     _road_arguments(b)
     b.add_argument("--speeds", default="7.5,15,22.5,30,37.5", help="m/s, comma-separated")
     b.add_argument("--lanes", default="1,2")
     b.add_argument("--types", default="1,2,3", help="1 heavy truck, 2 light truck, 3 car")
     b.add_argument("--tyre-seeds", default="101,102", help="Truck18 seeds of the entries")
+    b.add_argument(
+        "--coupled-types", default="1",
+        help="types run over the bridge, fully coupled; the others over a rigid deck (their "
+        "loads feel the bridge by ~1 %% rms, docs/traffic_on_bridge.md section 3)",
+    )  # fmt: skip
     b.add_argument("--workers", type=int, default=2, help="Dask worker processes")
     b.add_argument("--serial", action="store_true", help="no Dask: one case after the other")
     b.add_argument(
@@ -173,7 +178,9 @@ def _run_edwl(args: argparse.Namespace) -> int:
         print(f"{args.database}: road {m['road']}, spans {m['spans']} m")
         print(
             f"  speeds {m['speeds']} m/s, lanes {m['lanes']}, types {m['types']}, "
-            f"tyre seeds {m['tyre_seeds']}, smooth-road part for types {m['smooth_types']}"
+            f"tyre seeds {m['tyre_seeds']}, smooth-road part for types {m['smooth_types']}, "
+            f"over the bridge for types {m.get('coupled_types', m['types'])} (the others over a "
+            "rigid deck)"
         )
         print(f"  x {table.x[0]:g} .. {table.x[-1]:g} m every {table.dx:g} m, step {m['step']} s")
         build = m.get("build", {})
@@ -190,7 +197,7 @@ def _run_edwl(args: argparse.Namespace) -> int:
         out, road, speeds=_numbers(args.speeds, float), lanes=_numbers(args.lanes, int),
         types=_numbers(args.types, int), tyre_seeds=_numbers(args.tyre_seeds, int),
         serial=args.serial, n_workers=args.workers, progress=not args.no_progress,
-        engine=args.engine,
+        engine=args.engine, coupled_types=_numbers(args.coupled_types, int),
     )  # fmt: skip
     print(path)
     return 0
@@ -206,7 +213,7 @@ COMMANDS = {
         (_configure_system, _run_system),
     ),
     "edwl": (
-        "EDWL database: build it from single-vehicle coupled runs, or show what it holds",
+        "EDWL database: build it from single-vehicle runs, or show what it holds",
         (_configure_edwl, _run_edwl),
     ),
 }

@@ -1,11 +1,13 @@
-"""The EDWL database: dynamic wheel loads of single-vehicle coupled runs, stored for reuse.
+"""The EDWL database: dynamic wheel loads of single-vehicle runs, stored for reuse.
 
 Chen & Cai's (2007) equivalent dynamic wheel load approach, as the paper uses it: every vehicle
-type crosses the bridge alone, fully coupled (vehicle FMU + Road FMU + Bridge FMU through the
-master), on each lane, at each speed of a grid, with a few tyre-path seeds for the truck; each
-wheel's contact force minus its static load is stored against the front-axle position on a
-uniform grid over the deck. The WheelLoads FMU (fmus/wheelloads) then places static + dynamic
-loads of every traffic vehicle on the bridge, which is the only dynamic model left in the loop.
+type crosses the bridge alone, on each lane, at each speed of a grid, with a few tyre-path seeds
+for the truck. The truck runs fully coupled (vehicle FMU + Road FMU + Bridge FMU through the
+master); the quarter cars drive the same road over a rigid deck (``COUPLED_TYPES``: the bridge
+moves their loads by 1-2 % rms). Each wheel's contact force minus its static load is stored
+against the front-axle position on a uniform grid over the deck. The WheelLoads FMU
+(fmus/wheelloads) then places static + dynamic loads of every traffic vehicle on the bridge,
+which is the only dynamic model left in the loop.
 
 This file owns:
 
@@ -63,6 +65,12 @@ APPROACH = 150.0
 #: types also run on a smooth road (D0): the truck, whose "S" path and bridge-deflection loads
 #: are 27 % of its rms dynamic load on a class-A road; the quarter cars' are < 0.4 %
 SMOOTH_TYPES = (1,)
+#: types whose runs cross the bridge fully coupled; the others drive the road over a rigid deck
+#: (no Bridge FMU). For the quarter cars the deck's part of the load is 0.1-0.4 % of their rms
+#: dynamic load (docs/traffic_on_bridge.md section 3); their D0 is zero, so in a coupled run that
+#: part would only be scaled with the roughness as if the road caused it; and the bridge was two
+#: thirds of their run time
+COUPLED_TYPES = (1,)
 #: keys of the Road FMU that set the roughness level only; the rest fix the road's phases
 ROUGHNESS_KEYS = {
     "roughness_mode",
@@ -145,13 +153,15 @@ def _canonical(data: Any) -> str:
 
 @dataclass(frozen=True)
 class EdwlCase:
-    """One single-vehicle coupled run of the database.
+    """One single-vehicle run of the database.
 
     ``road`` and ``bridge`` are canonical JSON of the Road and Bridge FMU parameters (so the
     case is hashable and its record shows them); ``entry`` is the tyre-path entry index and
     ``tyre_seed`` the Truck18 ``seed`` of that entry (unused by the quarter cars); a
     ``smooth`` case runs without the Road FMU (a perfectly smooth road: the loads D0 of the
-    bridge's deflection and the truck's "S" path alone); ``engine`` is how it runs (``ENGINES``).
+    bridge's deflection and the truck's "S" path alone); a ``rigid_deck`` case runs without the
+    Bridge FMU (the vehicle on the road alone, its deck inputs zero: ``COUPLED_TYPES``);
+    ``engine`` is how it runs (``ENGINES``).
     """
 
     vtype: int
@@ -169,6 +179,7 @@ class EdwlCase:
     approach: float
     smooth: bool = False
     engine: str = "direct"
+    rigid_deck: bool = False
 
     @property
     def case_id(self) -> str:
@@ -210,11 +221,13 @@ def single_vehicle_system(case: EdwlCase) -> Any:
         bridge_parameters=json.loads(case.bridge),
         road_parameters=None if case.smooth else json.loads(case.road),
         zone=(x0 - 1.0, x_end + 1.0),
+        deck=not case.rigid_deck,
     )
 
 
 def run_edwl_case(case: EdwlCase, workdir: Path | None = None) -> dict[str, Any]:
-    """Run one vehicle over the bridge, fully coupled; return its dynamic loads on the grid.
+    """Run one vehicle over the bridge (fully coupled, or over a rigid deck if
+    ``case.rigid_deck``); return its dynamic loads on the grid.
 
     ``case.engine`` "direct" steps the FMUs' physics in this process
     (``orchestrator.studies.edwl_direct``), "fmu" the FMUs through the master; both give the
@@ -226,8 +239,8 @@ def run_edwl_case(case: EdwlCase, workdir: Path | None = None) -> dict[str, Any]
         ``dFz``, ``dFy``: (n_wheels, n_x) lists, N, contact force minus static load against
         the front-axle position ``case.grid`` (linear interpolation of the 1 ms samples);
         ``s_path``: [amplitude m, wavelength m, phase rad] of the truck's drawn path (zeros
-        for a quarter car); ``w_mid_max_abs``: max |w_mid| of each span, m; ``steps``,
-        ``wall_time_s``.
+        for a quarter car); ``w_mid_max_abs``: max |w_mid| of each span, m (zeros on a rigid
+        deck); ``steps``, ``wall_time_s``.
     """
     started = time.perf_counter()
     if case.engine == "direct":
@@ -271,7 +284,8 @@ def _run_fmu(case: EdwlCase) -> dict[str, Any]:
     system = single_vehicle_system(case).system()
     truck = TYPES[case.vtype][0] == "truck18"
     record = ["traffic.slot[1].x", "vehicle1.wheel[*].Fz", "vehicle1.wheel[*].Fy"]
-    record.append("bridge.span[*].w_mid")
+    if not case.rigid_deck:
+        record.append("bridge.span[*].w_mid")
     if truck:
         record += ["vehicle1.s_amplitude", "vehicle1.s_wavelength", "vehicle1.s_phase"]
     rec = MemoryRecorder()
@@ -284,11 +298,14 @@ def _run_fmu(case: EdwlCase) -> dict[str, Any]:
     if truck:
         s_path = [float(data[f"vehicle1.s_{k}"][-1]) for k in ("amplitude", "wavelength", "phase")]
     spans = sorted((k for k in data if k.startswith("bridge.span[")), key=_index)
+    w_mid = np.array([data[k] for k in spans])
+    if case.rigid_deck:
+        w_mid = np.zeros((len(case.spans), len(data["traffic.slot[1].x"])))
     return {
         "x": data["traffic.slot[1].x"],
         "Fz": np.array([data[f"vehicle1.wheel[{i + 1}].Fz"] for i in range(n_wheels)]),
         "Fy": np.array([data[f"vehicle1.wheel[{i + 1}].Fy"] for i in range(n_wheels)]),
-        "w_mid": np.array([data[k] for k in spans]),
+        "w_mid": w_mid,
         "s_path": s_path,
         "steps": stats["steps"],
     }
@@ -329,6 +346,7 @@ def plan(
     dx: float = DX,
     approach: float = APPROACH,
     smooth_types: tuple[int, ...] = SMOOTH_TYPES,
+    coupled_types: tuple[int, ...] = COUPLED_TYPES,
     engine: str = "direct",
 ) -> list[EdwlCase]:
     """The cases of a database (see ``build_database`` for the arguments)."""
@@ -344,6 +362,8 @@ def plan(
         raise VbiError(f"{where}: speeds {speeds} must be strictly ascending")
     if not set(types) <= set(TYPES) or not types:
         raise VbiError(f"{where}: types {types} must be among 1, 2, 3")
+    if not set(coupled_types) <= set(TYPES):
+        raise VbiError(f"{where}: coupled_types {coupled_types} must be among 1, 2, 3")
     if not set(lanes) <= {1, 2} or not lanes:
         raise VbiError(f"{where}: lanes {lanes} must be among 1, 2")
     if not tyre_seeds:
@@ -367,7 +387,8 @@ def plan(
                     for smooth in (False, True) if vtype in smooth_types else (False,):
                         cases.append(
                             EdwlCase(vtype, lane, v, entry, int(seed), road_json, bridge_json,
-                                     spans, step, dx, x_lo, n_x, approach, smooth, engine)
+                                     spans, step, dx, x_lo, n_x, approach, smooth, engine,
+                                     rigid_deck=vtype not in coupled_types)
                         )  # fmt: skip
     return cases
 
@@ -384,6 +405,7 @@ def _metadata(cases: list[EdwlCase], road: dict, tyre_seeds: tuple[int, ...]) ->
         "types": sorted({c.vtype for c in cases}),
         "tyre_seeds": [int(s) for s in tyre_seeds],
         "smooth_types": sorted({c.vtype for c in cases if c.smooth}),
+        "coupled_types": sorted({c.vtype for c in cases if not c.rigid_deck}),
         "step": first.step,
         "dx": first.dx,
         "x_lo": first.x_lo,
@@ -416,6 +438,7 @@ def build_database(
     dx: float = DX,
     approach: float = APPROACH,
     smooth_types: tuple[int, ...] = SMOOTH_TYPES,
+    coupled_types: tuple[int, ...] = COUPLED_TYPES,
     progress: bool = False,
     keep_cases: bool = False,
     engine: str = "direct",
@@ -451,6 +474,9 @@ def build_database(
     smooth_types : tuple of int
         Types also run on a smooth road, for the part D0 of their loads that does not scale
         with the roughness (default the truck; zeros for the others).
+    coupled_types : tuple of int
+        Types run over the bridge, fully coupled (default the truck); the others run on the
+        road over a rigid deck.
     progress : bool
         Progress bar of the sweep.
     keep_cases : bool
@@ -463,7 +489,7 @@ def build_database(
     cases = plan(
         road, speeds=speeds, lanes=lanes, types=types, tyre_seeds=tyre_seeds, spans=spans,
         bridge=bridge, step=step, dx=dx, approach=approach,
-        smooth_types=smooth_types, engine=engine,
+        smooth_types=smooth_types, coupled_types=coupled_types, engine=engine,
     )  # fmt: skip
     meta = _metadata(cases, road, tuple(tyre_seeds))
     if out.is_file():
@@ -627,10 +653,17 @@ def lift_off_shares(database: str | Path | EdwlTable, scale: float) -> dict[str,
 #: the vehicle-samples on the deck are slower than 22.5 m/s and none slower than 15 m/s, in busy
 #: traffic (0.30) about a third: docs/traffic_on_bridge.md gives its cost and its error
 QUICK = {"speeds": (22.5, 30.0, 37.5), "tyre_seeds": (TYRE_SEEDS[0],)}
-#: the database grids a study can name (option ``edwl_grid``): "one_speed" is the cheapest
-#: database the traffic can use (every vehicle's loads from its 37.5 m/s run, scaled by speed
-#: below it), for end-to-end tests of the study, not for numbers
-GRIDS = {"full": {}, "quick": QUICK, "one_speed": {"speeds": (37.5,), "tyre_seeds": TYRE_SEEDS[:1]}}
+#: the databases a study can name (option ``edwl_grid``), as build options: "one_speed" is the
+#: cheapest database the traffic can use (every vehicle's loads from its 37.5 m/s run, scaled by
+#: speed below it), for end-to-end tests of the study, not for numbers; "quick_coupled" is the
+#: quick grid with the quarter cars over the bridge too, the reference of their rigid deck
+#: (scripts/compare_rigid_deck.py)
+GRIDS = {
+    "full": {},
+    "quick": QUICK,
+    "quick_coupled": {**QUICK, "coupled_types": tuple(TYPES)},
+    "one_speed": {"speeds": (37.5,), "tyre_seeds": TYRE_SEEDS[:1]},
+}
 
 
 def subset(table: EdwlTable, speeds: tuple[float, ...], n_entries: int) -> EdwlTable:
@@ -663,4 +696,6 @@ def _cases_of(table: EdwlTable) -> list[EdwlCase]:
     return plan(m["road"], speeds=tuple(m["speeds"]), lanes=tuple(m["lanes"]),
                 types=tuple(m["types"]), tyre_seeds=tuple(m["tyre_seeds"]),
                 spans=tuple(m["spans"]), bridge=m["bridge"], step=m["step"], dx=m["dx"],
-                smooth_types=tuple(m["smooth_types"]))  # fmt: skip
+                smooth_types=tuple(m["smooth_types"]),
+                # tables from before rigid-deck runs had every type coupled
+                coupled_types=tuple(m.get("coupled_types", m["types"])))  # fmt: skip

@@ -12,7 +12,8 @@ order and with the input timing the Gauss–Seidel master gives this system (doc
     vehicle: steps t -> t+h on x(t+h) and the road and deck under its wheels at t;
              its wheel loads at t+h are those of the surface carried forward over the step
     road:    elevation and slope at the wheels' positions at t+h
-    bridge:  steps t -> t+h under the wheel loads at t+h
+    bridge:  steps t -> t+h under the wheel loads at t+h (none for a rigid-deck case: the
+             deck's response stays zero)
 
 The loads agree with the FMU run to 5e-5 of their peak, to round-off on a smooth road
 (tests/system/test_edwl_direct.py). The FMU engine stays the reference, and the only choice
@@ -30,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from fmus.bridge.model import Response
 from fmus.vehicles.contact import VehicleInputs
 from orchestrator.errors import VbiError
 
@@ -87,8 +89,10 @@ def run_direct(case: Any) -> dict[str, Any]:
     road = None
     if not case.smooth:
         road = physics_of(ROAD, json.loads(case.road), {"n_points": n_wheels}).model
-    bridge_structure = {"n_slots": n_wheels, "spans": list(case.spans)}
-    bridge = physics_of(BRIDGE, json.loads(case.bridge), bridge_structure).model
+    bridge = None  # a rigid deck
+    if not case.rigid_deck:
+        bridge_structure = {"n_slots": n_wheels, "spans": list(case.spans)}
+        bridge = physics_of(BRIDGE, json.loads(case.bridge), bridge_structure).model
 
     h, v = case.step, case.speed
     x0 = -case.approach
@@ -110,9 +114,13 @@ def run_direct(case: Any) -> dict[str, Any]:
     road_r, road_drdx = surface(xs, ys)
     inputs = VehicleInputs(x0, v, lane_y, road_r, road_drdx, *(zeros.copy() for _ in range(4)))
     fz, fy, _ = vehicle.contact_forces(inputs)
-    deck = bridge.evaluate(xs, ys)
-
     n_spans = len(case.spans)
+    if bridge is None:
+        deck = Response(*(zeros.copy() for _ in range(4)), *(np.zeros(n_spans) for _ in range(4)),
+                        Rz=np.zeros(0))  # fmt: skip
+    else:
+        deck = bridge.evaluate(xs, ys)
+
     out_x = np.empty(n_steps + 1)
     out_fz, out_fy = np.empty((n_wheels, n_steps + 1)), np.empty((n_wheels, n_steps + 1))
     out_w = np.empty((n_spans, n_steps + 1))
@@ -136,7 +144,8 @@ def run_direct(case: Any) -> dict[str, Any]:
         xs, ys = vehicle.contact_points(held)
         fz, fy, _ = vehicle.contact_forces(held)
         road_r, road_drdx = surface(xs, ys)
-        deck = bridge.step(xs, ys, fz, fy, h)
+        if bridge is not None:
+            deck = bridge.step(xs, ys, fz, fy, h)
         out_x[k], out_fz[:, k], out_fy[:, k], out_w[:, k] = x, fz, fy, deck.w_mid
     if not (np.all(np.isfinite(out_fz)) and math.isfinite(float(out_w.sum()))):
         raise VbiError(f"EDWL case {case.case_id}: the direct run gave non-finite loads")

@@ -66,11 +66,13 @@ def convoy_system(
     bridge_parameters: dict[str, Any] | None = None,
     road_parameters: dict[str, Any] | None = None,
     zone: tuple[float, float] | None = None,
+    deck: bool = True,
 ) -> SystemBuilder:
     """Listed vehicles at constant speeds over a bridge, optionally on a rough road.
 
     Each vehicle gets its own traffic slot (the convoy scenario of the Traffic FMU), its own
-    vehicle FMU instance, and one bridge slot (and road point) per wheel.
+    vehicle FMU instance, and one bridge slot (and road point) per wheel. ``deck=False`` leaves
+    the Bridge FMU out: the vehicles drive over a rigid deck (their deck inputs stay zero).
     """
     spans = list(spans or FIVE_SPANS)
     length = sum(spans)
@@ -108,8 +110,9 @@ def convoy_system(
         b.add(f"vehicle{k}", ADAPTERS[veh.model], veh.parameters, structure, role="vehicle")
     if road_parameters is not None:
         b.add("road", ROAD, dict(road_parameters), {"n_points": n_wheels}, role="road")
-    bridge_structure = {"n_slots": n_wheels, "spans": spans}
-    b.add("bridge", BRIDGE, dict(bridge_parameters or {}), bridge_structure, role="bridge")
+    if deck:
+        bridge_structure = {"n_slots": n_wheels, "spans": spans}
+        b.add("bridge", BRIDGE, dict(bridge_parameters or {}), bridge_structure, role="bridge")
     point = 0
     for k, (veh, slot) in enumerate(zip(vehicles, slot_of, strict=True), start=1):
         inst = f"vehicle{k}"
@@ -117,12 +120,13 @@ def convoy_system(
             b.connect(f"traffic.slot[{slot}].{var}", f"{inst}.{var}")
         for i in range(1, veh.n_wheels + 1):
             point += 1
-            wheel, deck = f"{inst}.wheel[{i}]", f"bridge.slot[{point}]"
-            for var in ("x", "y", "Fz", "Fy"):
-                b.connect(f"{wheel}.{var}", f"{deck}.{var}")
-            for out, inp in (("w", "deck_w"), ("dwdt", "deck_dwdt"), ("dwdx", "deck_dwdx")):
-                b.connect(f"{deck}.{out}", f"{wheel}.{inp}")
-            b.connect(f"{deck}.v", f"{wheel}.deck_v")
+            wheel, slot_of_deck = f"{inst}.wheel[{i}]", f"bridge.slot[{point}]"
+            if deck:
+                for var in ("x", "y", "Fz", "Fy"):
+                    b.connect(f"{wheel}.{var}", f"{slot_of_deck}.{var}")
+                for out, inp in (("w", "deck_w"), ("dwdt", "deck_dwdt"), ("dwdx", "deck_dwdx")):
+                    b.connect(f"{slot_of_deck}.{out}", f"{wheel}.{inp}")
+                b.connect(f"{slot_of_deck}.v", f"{wheel}.deck_v")
             if road_parameters is not None:
                 b.connect(f"{wheel}.x", f"road.point[{point}].x")
                 b.connect(f"{wheel}.y", f"road.point[{point}].y")

@@ -10,7 +10,8 @@ lightly damped lateral modes keep that tiny difference of its start; and the Tra
 position differs from x0 + v t in the last bit (a wheel crosses an element boundary of the
 deck one step apart).
 The cases cover the truck (four wheels, "S" path, lateral deck coupling) on a rough road and on
-a smooth one, and the sedan, on a short two-span bridge the vehicle fully crosses.
+a smooth one, and the sedan over the bridge and over a rigid deck (no Bridge FMU: the
+database's default for the quarter cars), on a short two-span bridge the vehicle fully crosses.
 """
 
 from __future__ import annotations
@@ -31,20 +32,25 @@ SPANS = (20.0, 25.0)
 AGREE = 5e-5  # of the peak value, see the module docstring
 
 
-def short_case(vtype: int, smooth: bool = False) -> edwl.EdwlCase:
+def short_case(vtype: int, smooth: bool = False, coupled: bool = True) -> edwl.EdwlCase:
     cases = edwl.plan(ROAD, speeds=(25.0,), lanes=(2,), types=(vtype,), tyre_seeds=(102,),
-                      spans=SPANS, bridge=BRIDGE, approach=10.0)  # fmt: skip
+                      spans=SPANS, bridge=BRIDGE, approach=10.0,
+                      coupled_types=(vtype,) if coupled else ())  # fmt: skip
     return next(c for c in cases if c.smooth == smooth)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("vtype", "smooth"), [(1, False), (1, True), (3, False)])
-def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth):
-    case = short_case(vtype, smooth)
+@pytest.mark.parametrize(
+    ("vtype", "smooth", "coupled"),
+    [(1, False, True), (1, True, True), (3, False, True), (3, False, False)],
+)
+def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth, coupled):
+    case = short_case(vtype, smooth, coupled)
+    assert case.rigid_deck is not coupled
     direct, fmu = run_direct(case), edwl._run_fmu(case)
     assert direct["steps"] == fmu["steps"] > 2000
     np.testing.assert_allclose(direct["x"], fmu["x"], rtol=0, atol=1e-10)
-    for key in ("Fz", "Fy", "w_mid"):
+    for key in ("Fz", "Fy", "w_mid") if coupled else ("Fz", "Fy"):
         ref = np.asarray(fmu[key])
         peak = np.max(np.abs(ref))
         if key == "Fy" and vtype != 1:
@@ -54,8 +60,26 @@ def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth):
         error = np.max(np.abs(np.asarray(direct[key]) - ref)) / peak
         assert error < AGREE, f"{key}: {error:.2e} of the peak {peak:.4g}"
     assert direct["s_path"] == pytest.approx(fmu["s_path"], rel=0, abs=0)
-    # the vehicle is really on the deck and shaking it: the check is not of zeros
-    assert np.max(np.abs(fmu["w_mid"])) > 1e-5
+    if coupled:
+        # the vehicle is really on the deck and shaking it: the check is not of zeros
+        assert np.max(np.abs(fmu["w_mid"])) > 1e-5
+    else:
+        assert not np.any(fmu["w_mid"]) and not np.any(direct["w_mid"])  # no bridge in the run
+
+
+@pytest.mark.slow
+def test_a_rigid_deck_changes_the_cars_loads_by_about_one_per_cent():
+    """The quarter cars' database runs leave the bridge out (edwl.COUPLED_TYPES): what that
+    costs in their loads, on the short bridge (on the 5-span study bridge: 1.0-1.9 % rms of
+    the dynamic load, docs/traffic_on_bridge.md section 3)."""
+    coupled, rigid = (edwl.run_edwl_case(short_case(3, coupled=c)) for c in (True, False))
+    grid = short_case(3).grid
+    on = (grid > 0.0) & (grid < sum(SPANS))
+    a, b = np.asarray(coupled["dFz"])[:, on], np.asarray(rigid["dFz"])[:, on]
+    change = float(np.sqrt(np.mean((a - b) ** 2) / np.mean(a**2)))
+    print(f"sedan on the deck: rms dynamic load {np.sqrt(np.mean(a**2)):.0f} N, a rigid deck "
+          f"changes it by {change:.2%} rms")  # fmt: skip
+    assert 0.0 < change < 0.01
 
 
 @pytest.mark.slow
@@ -94,3 +118,17 @@ def test_the_command_line_offers_both_engines(capsys):
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert "--engine: invalid choice: 'fast' (choose from 'direct', 'fmu')" in err
+
+
+def test_the_quarter_cars_run_over_a_rigid_deck_unless_asked_otherwise():
+    rigid = {c.vtype: c.rigid_deck for c in edwl.plan(ROAD, speeds=(25.0,), lanes=(1,))}
+    assert rigid == {1: False, 2: True, 3: True}
+    coupled = edwl.plan(ROAD, speeds=(25.0,), lanes=(1,), coupled_types=(1, 2, 3))
+    assert not any(c.rigid_deck for c in coupled)
+    builder = edwl.single_vehicle_system(next(c for c in coupled if c.vtype == 3))
+    assert "bridge" in builder.components
+    builder = edwl.single_vehicle_system(next(c for c in edwl.plan(ROAD, speeds=(25.0,)) if
+                                              c.vtype == 3))  # fmt: skip
+    assert "bridge" not in builder.components and "road" in builder.components
+    with pytest.raises(VbiError, match=r"coupled_types \(4,\) must be among 1, 2, 3"):
+        edwl.plan(ROAD, speeds=(25.0,), coupled_types=(4,))
