@@ -95,6 +95,8 @@ _CAUSALITY = {
     "calculatedParameter": Fmi2Causality.calculatedParameter,
 }
 _TYPES = {float: Real, int: Integer, bool: Boolean, str: String}
+#: numpy dtype of a batch get of each FMI type (``VbiSlave._get``)
+_DTYPES = {Real: float, Integer: np.int64, Boolean: bool}
 
 
 class _FmuFailure(Exception):
@@ -354,36 +356,35 @@ class VbiSlave(Fmi2Slave):
     def _get(self, vrs: list[int], kind: type) -> list:
         self._refresh()
         arrays, scalars = self._plan(tuple(vrs))
-        if not scalars and len(arrays) == 1 and len(arrays[0][1]) == len(vrs):
-            field, idx, _ = arrays[0]
-            return field.values[idx].tolist()
-        out: list = [None] * len(vrs)
+        # one numpy gather per array field: a traffic step moves thousands of values, and a
+        # Python loop over them cost more than the FMU's own step
+        out = np.empty(len(vrs), dtype=_DTYPES[kind])
         for field, idx, pos in arrays:
-            for p, v in zip(pos.tolist(), field.values[idx].tolist(), strict=True):
-                out[p] = v
+            out[pos] = field.values[idx]
         for pos, var in scalars:
             if not isinstance(var, kind):
                 raise TypeError(f"variable {var.name} is not of type {kind.__name__}")
             out[pos] = var.getter()
-        return out
+        return out.tolist()
 
     def _set(self, vrs: list[int], values: list) -> None:
         arrays, scalars = self._plan(tuple(vrs))
-        vals = values if isinstance(values, list) else list(values)
-        for field, idx, pos in arrays:
-            field.values[idx] = [vals[p] for p in pos.tolist()]
+        if arrays:
+            vals = np.asarray(values)
+            for field, idx, pos in arrays:
+                field.values[idx] = vals[pos]
         for pos, var in scalars:
-            var.setter(vals[pos])
+            var.setter(values[pos])
         self._inputs_dirty = True
 
     def get_real(self, vrs: list[int]) -> list[float]:
-        return [float(v) for v in self._get(vrs, Real)]
+        return self._get(vrs, Real)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        return [int(v) for v in self._get(vrs, Integer)]
+        return self._get(vrs, Integer)
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        return [bool(v) for v in self._get(vrs, Boolean)]
+        return self._get(vrs, Boolean)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         self._set(vrs, values)
