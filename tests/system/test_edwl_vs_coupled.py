@@ -1,13 +1,15 @@
 """EDWL against fully coupled on one CA traffic realisation, both through the real master.
 
 The comparison of issue 7 as a test. The database is the session's one-speed database of the
-5-span bridge (every vehicle's single-vehicle coupled run at 37.5 m/s). With the automaton's
+5-span bridge (every vehicle's single-vehicle run at 37.5 m/s: the truck's coupled with the
+bridge, the quarter cars' over a rigid deck). With the automaton's
 random slowing off (p_slow = 0), free traffic (ρ = 0.07) drives mostly at that speed, so a
 vehicle's EDWL loads are mostly its own database run's; what is left between the two paths is
 what EDWL neglects by construction (the vehicles' coupling through the deck, lane changes) and,
 for vehicles held below 37.5 m/s by a leader, the one-speed database's crude speed
 interpolation (loads scaled linearly to zero at rest). The coupled run is the independent
-reference; measured here: -0.9, +3.2, -2.7, +3.5, +1.5 % on spans 1-5. On the quick database
+reference; measured here: -0.95, +3.22, -2.69, +3.55, +1.53 % on spans 1-5 (-0.9, +3.2,
+-2.7, +3.5, +1.5 % when the quarter cars' runs crossed the bridge). On the quick database
 (15-37.5 m/s) the same comparison gives at most 0.18 % (scripts/compare_edwl.py --jitter,
 docs/traffic_on_bridge.md §7); with the CA's default slowing the error of one realisation is
 larger, and the script states it. The tolerance, 5 %, catches wiring faults (a lost or doubled
@@ -65,4 +67,5 @@ def test_edwl_max_deflections_match_coupled_free_traffic(one_speed_database):
         assert rd_c > 1e-4, f"span {j}: no traffic on it"
         errors[j] = rd_e / rd_c - 1.0
     shown = ", ".join(f"span {j}: {e:+.2%}" for j, e in errors.items())
+    print(f"EDWL against coupled, max deflection: {shown}")
     assert max(abs(e) for e in errors.values()) <= TOLERANCE, shown
