@@ -66,10 +66,10 @@ APPROACH = 150.0
 #: are 27 % of its rms dynamic load on a class-A road; the quarter cars' are < 0.4 %
 SMOOTH_TYPES = (1,)
 #: types whose runs cross the bridge fully coupled; the others drive the road over a rigid deck
-#: (no Bridge FMU). For the quarter cars the deck's part of the load is 0.1-0.4 % of their rms
-#: dynamic load (docs/traffic_on_bridge.md section 3); their D0 is zero, so in a coupled run that
-#: part would only be scaled with the roughness as if the road caused it; and the bridge was two
-#: thirds of their run time
+#: (no Bridge FMU). The bridge changes a quarter car's loads by 1-2 % rms on the class-A study
+#: road and the quick study's IM by <= 0.001 (docs/traffic_on_bridge.md section 3); their D0 is
+#: zero, so a coupled run would only scale the deck's part with the roughness as if the road
+#: caused it; and the bridge was two thirds of their run time
 COUPLED_TYPES = (1,)
 #: keys of the Road FMU that set the roughness level only; the rest fix the road's phases
 ROUGHNESS_KEYS = {
