@@ -70,7 +70,7 @@ def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth, coupled
 @pytest.mark.slow
 def test_a_rigid_deck_changes_the_cars_loads_by_about_one_per_cent():
     """The quarter cars' database runs leave the bridge out (edwl.COUPLED_TYPES): what that
-    costs in their loads, on the short bridge (on the 5-span study bridge: 1.0-1.9 % rms of
+    costs in their loads, on the short bridge (on the 5-span study bridge: 0.96-1.96 % rms of
     the dynamic load, docs/traffic_on_bridge.md section 3)."""
     coupled, rigid = (edwl.run_edwl_case(short_case(3, coupled=c)) for c in (True, False))
     grid = short_case(3).grid
