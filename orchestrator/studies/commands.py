@@ -165,8 +165,15 @@ def _configure_edwl(p: argparse.ArgumentParser) -> None:
     i.add_argument("database", type=Path)
 
 
-def _numbers(text: str, kind: type) -> tuple:
-    return tuple(kind(v) for v in text.split(",") if v.strip())
+def _numbers(text: str, kind: type, option: str) -> tuple:
+    """The comma-separated numbers of a command-line option; a one-line error naming it."""
+    from orchestrator.errors import VbiError
+
+    try:
+        return tuple(kind(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise VbiError(f"vbi edwl build: {option} {text!r} is not a comma-separated list of "
+                       f"{'integers' if kind is int else 'numbers'}") from None  # fmt: skip
 
 
 def _run_edwl(args: argparse.Namespace) -> int:
@@ -194,10 +201,11 @@ def _run_edwl(args: argparse.Namespace) -> int:
         + ".npz"
     )  # fmt: skip
     path = edwl.build_database(
-        out, road, speeds=_numbers(args.speeds, float), lanes=_numbers(args.lanes, int),
-        types=_numbers(args.types, int), tyre_seeds=_numbers(args.tyre_seeds, int),
+        out, road, speeds=_numbers(args.speeds, float, "--speeds"),
+        lanes=_numbers(args.lanes, int, "--lanes"), types=_numbers(args.types, int, "--types"),
+        tyre_seeds=_numbers(args.tyre_seeds, int, "--tyre-seeds"),
         serial=args.serial, n_workers=args.workers, progress=not args.no_progress,
-        engine=args.engine, coupled_types=_numbers(args.coupled_types, int),
+        engine=args.engine, coupled_types=_numbers(args.coupled_types, int, "--coupled-types"),
     )  # fmt: skip
     print(path)
     return 0

@@ -132,3 +132,19 @@ def test_the_quarter_cars_run_over_a_rigid_deck_unless_asked_otherwise():
     assert "bridge" not in builder.components and "road" in builder.components
     with pytest.raises(VbiError, match=r"coupled_types \(4,\) must be among 1, 2, 3"):
         edwl.plan(ROAD, speeds=(25.0,), coupled_types=(4,))
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "kind"),
+    [("--coupled-types", "1,x", "integers"), ("--speeds", "30,fast", "numbers")],
+)
+def test_a_bad_list_on_the_command_line_is_named_in_one_line(capsys, option, value, kind):
+    from orchestrator.cli import main
+
+    code = main(["edwl", "build", "--road-seed", "1", "--phi", "5e-6", option, value])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err
+        == f"vbi: error: vbi edwl build: {option} {value!r} is not a comma-separated list of {kind}"
+    )
