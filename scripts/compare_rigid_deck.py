@@ -28,7 +28,6 @@ import pandas as pd
 from fmus.wheelloads.model import TYPE_NAMES
 from orchestrator.build import REPO_ROOT
 from orchestrator.studies import cases, edwl
-from orchestrator.studies.edwl import TYPES
 
 OUT = REPO_ROOT / "results" / "edwl_compare"
 KEYS = ["year", "alpha", "rho", "seed", "location"]
@@ -46,19 +45,18 @@ def load_differences(rigid: Path, coupled: Path) -> list[dict]:
     a, b = edwl.load_database(rigid), edwl.load_database(coupled)
     deck = (a.x > 0.0) & (a.x < float(sum(a.meta["spans"])))
     walls = (a.meta["build"]["case_wall_time_s"], b.meta["build"]["case_wall_time_s"])
+    lanes, speeds = list(a.meta["lanes"]), list(a.speeds)
     rows = []
-    for vtype in sorted(set(TYPES) - set(a.meta["coupled_types"])):
-        for li, lane in enumerate(a.meta["lanes"]):
-            for si, speed in enumerate(a.speeds):
-                ra, rb = a.dfz[vtype][li, 0, si][:, deck], b.dfz[vtype][li, 0, si][:, deck]
-                cid = f"t{vtype}-l{lane}-v{speed:g}-e0"
-                rows.append({
-                    "type": TYPE_NAMES[vtype], "lane": lane, "speed_m_s": float(speed),
-                    "rms_dynamic_N": float(np.sqrt(np.mean(rb**2))),
-                    "rms_change": float(np.sqrt(np.mean((ra - rb) ** 2) / np.mean(rb**2))),
-                    "max_change": float(np.abs(ra - rb).max() / np.abs(rb).max()),
-                    "wall_rigid_s": walls[0][cid], "wall_coupled_s": walls[1][cid],
-                })  # fmt: skip
+    for c in (c for c in edwl._cases_of(a) if c.rigid_deck):
+        at = (lanes.index(c.lane), c.entry, speeds.index(c.speed))
+        ra, rb = a.dfz[c.vtype][at][:, deck], b.dfz[c.vtype][at][:, deck]
+        rows.append({
+            "type": TYPE_NAMES[c.vtype], "lane": c.lane, "speed_m_s": c.speed,
+            "rms_dynamic_N": float(np.sqrt(np.mean(rb**2))),
+            "rms_change": float(np.sqrt(np.mean((ra - rb) ** 2) / np.mean(rb**2))),
+            "max_change": float(np.abs(ra - rb).max() / np.abs(rb).max()),
+            "wall_rigid_s": walls[0][c.case_id], "wall_coupled_s": walls[1][c.case_id],
+        })  # fmt: skip
     return rows
 
 

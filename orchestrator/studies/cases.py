@@ -183,7 +183,7 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
             "finer grid at rho 0.15, 1.3 % at rho 0.30 (docs/traffic_on_bridge.md section 7)"
         )
     if table is not None:
-        rigid = sorted(set(table.types) - set(table.meta.get("coupled_types", table.types)))
+        rigid = sorted(set(table.types) - set(edwl.coupled_types_of(table)))
         if rigid:
             result["assumptions"].append(
                 f"database runs of vehicle types {rigid} over a rigid deck (their loads feel the "

@@ -186,7 +186,7 @@ def _run_edwl(args: argparse.Namespace) -> int:
         print(
             f"  speeds {m['speeds']} m/s, lanes {m['lanes']}, types {m['types']}, "
             f"tyre seeds {m['tyre_seeds']}, smooth-road part for types {m['smooth_types']}, "
-            f"over the bridge for types {m.get('coupled_types', m['types'])} (the others over a "
+            f"over the bridge for types {list(edwl.coupled_types_of(table))} (the others over a "
             "rigid deck)"
         )
         print(f"  x {table.x[0]:g} .. {table.x[-1]:g} m every {table.dx:g} m, step {m['step']} s")

@@ -299,7 +299,7 @@ def _run_fmu(case: EdwlCase) -> dict[str, Any]:
         s_path = [float(data[f"vehicle1.s_{k}"][-1]) for k in ("amplitude", "wavelength", "phase")]
     spans = sorted((k for k in data if k.startswith("bridge.span[")), key=_index)
     w_mid = np.array([data[k] for k in spans])
-    if case.rigid_deck:
+    if case.rigid_deck:  # no bridge in the run: the deck stayed where it was
         w_mid = np.zeros((len(case.spans), len(data["traffic.slot[1].x"])))
     return {
         "x": data["traffic.slot[1].x"],
@@ -690,6 +690,11 @@ def subset(table: EdwlTable, speeds: tuple[float, ...], n_entries: int) -> EdwlT
     )  # fmt: skip
 
 
+def coupled_types_of(table: EdwlTable) -> tuple[int, ...]:
+    """The types whose runs crossed the bridge (tables from before rigid-deck runs: all)."""
+    return tuple(table.meta.get("coupled_types", table.meta["types"]))
+
+
 def _cases_of(table: EdwlTable) -> list[EdwlCase]:
     """The cases a table was built from (its metadata's grid, on its road and bridge)."""
     m = table.meta
@@ -697,5 +702,4 @@ def _cases_of(table: EdwlTable) -> list[EdwlCase]:
                 types=tuple(m["types"]), tyre_seeds=tuple(m["tyre_seeds"]),
                 spans=tuple(m["spans"]), bridge=m["bridge"], step=m["step"], dx=m["dx"],
                 smooth_types=tuple(m["smooth_types"]),
-                # tables from before rigid-deck runs had every type coupled
-                coupled_types=tuple(m.get("coupled_types", m["types"])))  # fmt: skip
+                coupled_types=coupled_types_of(table))  # fmt: skip
