@@ -6,6 +6,9 @@ model name, unique across fmus/). Its FMU carries, under resources/:
 - the adapter, as pythonfmu requires, and the physics it imports: ``fmus/common/`` and
   ``fmus/<component>/`` (``fmus`` is a namespace package, so several FMUs, each with its own
   copy, load in one process);
+- each C kernel of those folders compiled beside its source (fmus/common/kernel.py), so that
+  the FMU runs it on a host without a compiler; without gcc here, the FMU carries none and
+  its physics runs the numpy code;
 - ``structure.json``: the structural parameters of this build (number of slots, wheels, ...);
 - ``build_info.json``: the content hash of all of the above, which decides whether a rebuild
   is needed;
@@ -24,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fmus.common import kernel
 from orchestrator.errors import VbiError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -65,7 +69,7 @@ def _payload_files(source_py: Path) -> list[tuple[Path, str]]:
     for package in (FMUS_DIR / "common", component_dir):
         for f in sorted(package.rglob("*")):
             if f.is_file() and "__pycache__" not in f.parts and f != source_py:
-                if f.suffix in {".pyc"}:
+                if f.suffix in {".pyc", ".so"}:
                     continue
                 files.append((f, f"fmus/{f.relative_to(FMUS_DIR).as_posix()}"))
     return files
@@ -141,6 +145,8 @@ def build_fmu(
             dest = stage / arcname
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(f, dest)
+            if f.suffix == ".c":
+                _compile_kernel(f, dest.with_name(kernel.library_name(f)))
         (stage / "structure.json").write_text(json.dumps(structure, indent=2, sort_keys=True))
         (stage / "requirements.txt").write_text(REQUIREMENTS)
         (stage / "build_info.json").write_text(
@@ -161,6 +167,16 @@ def build_fmu(
         add_c_host_shim(partial)
         shutil.move(partial, target)  # a half-written FMU never sits at the target path
     return BuildResult(target, True, digest)
+
+
+def _compile_kernel(source: Path, target: Path) -> None:
+    """Compile a C kernel into the FMU; without a compiler, warn (the numpy code runs)."""
+    import warnings
+
+    try:
+        kernel.compile_kernel(source, target)
+    except OSError as exc:
+        warnings.warn(f"{source.name}: no compiled kernel in the FMU: {exc}", stacklevel=3)
 
 
 def _shim_digest() -> str:

@@ -8,8 +8,9 @@ at initialisation; the variables are listed in docs/bridge.md.
 Inputs are held over a communication step and applied as the loads at its end (Newmark's
 average-acceleration rule is implicit in the load): with Gauss-Seidel ordering the vehicles
 first, or with input extrapolation, there is no lag; with plain held inputs the loads lag by
-one step. Slot outputs are re-read at the current slot positions whenever x or y change (a
-direct feed-through of position only: the loads act through ``do_step``).
+one step. Slot outputs are read at the current slot positions, and only when a master asks
+for them (after each step or change of x, y): a direct feed-through of position only, the
+loads act through ``do_step``. The span and support outputs come with every step.
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pythonfmu.enums import Fmi2Status
 
-from fmus.bridge.model import FIVE_SPAN_SECTION, FIVE_SPAN_SPANS, BridgeModel, BridgeParams
+from fmus.bridge.model import BridgeModel
+from fmus.bridge.params import FIVE_SPAN_SECTION, FIVE_SPAN_SPANS, BridgeParams
 from fmus.common.slave import VbiSlave
 
 DEFAULT_SLOTS = 16
@@ -83,10 +86,20 @@ class Bridge(VbiSlave):
             "start_static", False, "Start in static equilibrium under the initial loads", type_=bool
         )
 
-        self.x = self.add_input_array("slot[{}].x", n, "m", "Contact point along the deck")
-        self.y = self.add_input_array("slot[{}].y", n, "m", "Contact point lateral, +left")
-        self.Fz = self.add_input_array("slot[{}].Fz", n, "N", "Contact force on deck, +down")
-        self.Fy = self.add_input_array("slot[{}].Fy", n, "N", "Lateral contact force on deck, +y")
+        # the slot inputs are the rows of one array, the loads the physics steps in one piece
+        self.loads = np.zeros((4, n))
+        self.x = self.add_input_array(
+            "slot[{}].x", n, "m", "Contact point along the deck", storage=self.loads[0]
+        )
+        self.y = self.add_input_array(
+            "slot[{}].y", n, "m", "Contact point lateral, +left", storage=self.loads[1]
+        )
+        self.Fz = self.add_input_array(
+            "slot[{}].Fz", n, "N", "Contact force on deck, +down", storage=self.loads[2]
+        )
+        self.Fy = self.add_input_array(
+            "slot[{}].Fy", n, "N", "Lateral contact force on deck, +y", storage=self.loads[3]
+        )
         pos = ["x", "y"]
         self.w = self.add_output_array(
             "slot[{}].w", n, "m", "Deck vertical displacement at the contact, +up", depends_on=pos
@@ -100,6 +113,7 @@ class Bridge(VbiSlave):
         self.v = self.add_output_array(
             "slot[{}].v", n, "m", "Deck lateral displacement at the contact, +y", depends_on=pos
         )
+        self.lazy_outputs([self.w, self.dwdt, self.dwdx, self.v], self._read_slots)
         self.w_mid = self.add_output_array("span[{}].w_mid", n_spans, "m", "Mid-span vertical")
         self.v_mid = self.add_output_array("span[{}].v_mid", n_spans, "m", "Mid-span lateral")
         self.a_mid = self.add_output_array(
@@ -113,7 +127,6 @@ class Bridge(VbiSlave):
         self.add_scalar("f1_lateral", "output", 0.0, "First lateral frequency", "Hz")
         self.add_scalar("f1_torsional", "output", 0.0, "First torsional frequency", "Hz")
         self.add_scalar("n_modes", "output", 0, "Number of modes kept", type_=int)
-        self._read_at: tuple[np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ physics
     def _params(self) -> BridgeParams:
@@ -150,44 +163,31 @@ class Bridge(VbiSlave):
             self.model = BridgeModel.from_modal_csv(str(self._modal_csv_path()), params)
         else:
             self.model = BridgeModel.from_params(params)
-        self.model.reset(self.x, self.y, self.Fz, self.Fy, static=self.start_static)
-        modes = self.model.modes
+        model = self.model
+        model.use_outputs(self.w_mid, self.v_mid, self.a_mid, self.w_mid_static, self.Rz)
+        model.reserve(self.loads.shape[1])
+        model.reset(self.x, self.y, self.Fz, self.Fy, static=self.start_static)
+        modes = model.modes
         self.f1_vertical = modes.first("vertical")
         self.f1_lateral = modes.first("lateral")
         self.f1_torsional = modes.first("torsional")
         self.n_modes = len(modes.freq_hz)
-        self._write(self.model.evaluate(self.x, self.y))
+        if model.kernel is None:
+            self.log(f"Bridge: the numpy step runs: {model.kernel_reason}", Fmi2Status.ok)
 
-    def _write(self, r: Any) -> None:
-        self.w[:], self.dwdt[:], self.dwdx[:], self.v[:] = r.w, r.dwdt, r.dwdx, r.v
-        self.w_mid[:], self.v_mid[:], self.a_mid[:] = r.w_mid, r.v_mid, r.a_mid
-        self.w_mid_static[:], self.Rz[:] = r.w_mid_static, r.Rz
-        self._read_at = (self.x.copy(), self.y.copy())
-
-    def update_outputs(self) -> None:
-        if self.model is None:
-            return
-        if self._read_at is not None and all(
-            np.array_equal(a, b) for a, b in zip(self._read_at, (self.x, self.y), strict=True)
-        ):
-            return  # the slots have not moved since the outputs were written
-        r = self.model.evaluate(self.x, self.y)
-        self.w[:], self.dwdt[:], self.dwdx[:], self.v[:] = r.w, r.dwdt, r.dwdx, r.v
-        self._read_at = (self.x.copy(), self.y.copy())
+    def _read_slots(self) -> None:
+        self.model.read_into(self.x, self.y, self.w, self.dwdt, self.dwdx, self.v)
 
     def advance(self, current_time: float, step_size: float) -> None:
-        self._write(self.model.step(self.x, self.y, self.Fz, self.Fy, step_size))
+        self.model.advance_loads(self.loads, step_size)
 
     # ------------------------------------------------------------------ FMU state
     @property
     def bridge_state(self) -> dict[str, Any] | None:
         """The physics' dynamic state, saved and restored by get/set FMU state."""
-        if self.model is None:
-            return None
-        return {"model": self.model.get_state(), "read_at": self._read_at}
+        return None if self.model is None else self.model.get_state()
 
     @bridge_state.setter
     def bridge_state(self, state: dict[str, Any] | None) -> None:
         if state is not None and self.model is not None:
-            self.model.set_state(state["model"])
-            self._read_at = state["read_at"]
+            self.model.set_state(state)

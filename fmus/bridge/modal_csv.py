@@ -28,19 +28,8 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from fmus.bridge.model import (
-    COMPONENT,
-    KINDS,
-    NDOF_NODE,
-    TX,
-    TY,
-    TZ,
-    BridgeParams,
-    Modes,
-    V,
-    W,
-    damping_ratios,
-)
+from fmus.bridge.modes import Modes, damping_ratios
+from fmus.bridge.params import COMPONENT, KINDS, NDOF_NODE, TX, TY, TZ, BridgeParams, V, W
 
 REQUIRED = ("mode", "frequency", "x", "w", "v", "theta_x")
 

@@ -109,6 +109,32 @@ class _ArrayField:
     def __init__(self, values: np.ndarray, causality: str) -> None:
         self.values = values
         self.causality = causality
+        self.lazy: _LazyOutputs | None = None
+
+
+class _LazyOutputs:
+    """Output arrays computed together, only when read, once per step or change of inputs."""
+
+    def __init__(self, compute: Any) -> None:
+        self.compute = compute
+        self.epoch = -1  # the slave's epoch they were computed in
+
+
+class _Plan:
+    """How to move the values of one list of value references (cached per list).
+
+    ``runs`` are (array, start, stop, first position) slices of array fields in the order of
+    the list; ``scalars`` (position, variable) the rest; ``lazy`` the groups of lazily
+    computed outputs the list touches.
+    """
+
+    def __init__(self, runs: list, scalars: list, lazy: tuple, n: int) -> None:
+        self.runs = runs
+        self.scalars = scalars
+        self.lazy = lazy
+        self.n = n
+        # the common case: one contiguous slice of one array
+        self.single = runs[0][:3] if len(runs) == 1 and not scalars and runs[0][3] == 0 else None
 
 
 class VbiSlave(Fmi2Slave):
@@ -131,8 +157,9 @@ class VbiSlave(Fmi2Slave):
         self._depends_on: dict[int, list[str] | None] = {}
         self._field_of: dict[int, tuple[_ArrayField, int]] = {}
         self._fields: dict[str, _ArrayField] = {}
-        self._plans: dict[tuple[int, ...], Any] = {}
+        self._plans: dict[tuple[int, ...], _Plan] = {}
         self._inputs_dirty = True
+        self._epoch = 0  # counts steps and input changes (when lazy outputs must be redone)
         self._name_to_vr: dict[str, int] = {}
         self._error: str | None = None  # set once the FMU has failed; later steps fail too
 
@@ -238,14 +265,23 @@ class VbiSlave(Fmi2Slave):
         start: Any = 0.0,
         type_: type = float,
         depends_on: list[str] | None = None,
+        storage: np.ndarray | None = None,
     ) -> np.ndarray:
         """Declare ``pattern.format(i)`` for i = 1..n; return the numpy array behind them.
 
         ``pattern`` holds one ``{}`` for the 1-based index, e.g. ``"wheel[{}].Fz"``. The
         returned array is the storage: write it in place (``arr[:] = ...``), never rebind it.
+        ``storage`` (n values of the type's dtype) is used as that array when given, e.g. a
+        row of a 2-D array that a compiled kernel reads in one piece.
         """
         dtype = {float: float, int: np.int64, bool: bool, str: object}[type_]
-        values = np.full(n, start, dtype=dtype)
+        if storage is None:
+            values = np.full(n, start, dtype=dtype)
+        else:
+            if storage.shape != (n,) or storage.dtype != dtype:
+                raise ValueError(f"{pattern}: storage must be ({n},) {np.dtype(dtype)}")
+            values = storage
+            values[:] = start
         field = _ArrayField(values, causality)
         self._fields[pattern] = field
         for i in range(n):
@@ -284,6 +320,14 @@ class VbiSlave(Fmi2Slave):
         """Shorthand for ``add_array(..., causality="output")``."""
         return self.add_array(pattern, n, "output", unit, description, **kw)
 
+    def lazy_outputs(self, arrays: list[np.ndarray], compute: Any) -> None:
+        """Compute the output arrays ``arrays`` (from ``add_output_array``) only when a master
+        reads one of them, by ``compute()``, once after each step or change of inputs."""
+        group = _LazyOutputs(compute)
+        for field in self._fields.values():
+            if any(field.values is a for a in arrays):
+                field.lazy = group
+
     # ----------------------------------------------------------------- hooks for subclasses
     def initialize(self) -> None:
         """Build the physics from the parameters. Raise ValueError with a clear message."""
@@ -295,6 +339,9 @@ class VbiSlave(Fmi2Slave):
         """Advance the physics over one communication step; subclasses implement it."""
         raise NotImplementedError
 
+    def inputs_set(self) -> None:
+        """Called after a master has set values (inputs); default: nothing."""
+
     # ----------------------------------------------------------------- FMI life cycle
     # A Python exception must never leave a pythonfmu callback: pythonfmu 0.7's exception path
     # corrupts the interpreter (a later garbage collection crashes the process). So every
@@ -305,13 +352,18 @@ class VbiSlave(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self._guard(self.initialize)
         self._inputs_dirty = True
+        self._epoch += 1
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._error is None:
-            self._guard(self.advance, current_time, step_size, at=current_time)
+            try:  # _guard, inline: this runs every step
+                self.advance(current_time, step_size)
+            except Exception as exc:  # noqa: BLE001 - nothing may cross into pythonfmu's C code
+                self._failed(exc, current_time)
         else:
             self.log(self._error, Fmi2Status.error, "logStatusError")
         self._inputs_dirty = True
+        self._epoch += 1
         return self._error is None
 
     def fail(self, message: str) -> None:
@@ -322,10 +374,14 @@ class VbiSlave(Fmi2Slave):
         try:
             func(*args)
         except Exception as exc:  # noqa: BLE001 - nothing may cross into pythonfmu's C code
-            when = f" at t={at:g} s" if at is not None else ""
-            text = str(exc) if isinstance(exc, ValueError | _FmuFailure) else repr(exc)
-            self._error = f"{type(self).__name__} '{self.instance_name}'{when}: {text}"
-            self.log(self._error, Fmi2Status.error, "logStatusError")
+            self._failed(exc, at)
+
+    def _failed(self, exc: Exception, at: float | None = None) -> None:
+        """Remember and log the failure ``exc``: this FMU fails from now on."""
+        when = f" at t={at:g} s" if at is not None else ""
+        text = str(exc) if isinstance(exc, ValueError | _FmuFailure) else repr(exc)
+        self._error = f"{type(self).__name__} '{self.instance_name}'{when}: {text}"
+        self.log(self._error, Fmi2Status.error, "logStatusError")
 
     def _refresh(self) -> None:
         if self._inputs_dirty and self._error is None:
@@ -333,49 +389,92 @@ class VbiSlave(Fmi2Slave):
             self._guard(self.update_outputs)
 
     # ----------------------------------------------------------------- fast batch get/set
-    def _plan(self, vrs: tuple[int, ...]) -> tuple[list, list]:
-        """Group requested value references by array field; scalars keep their getters."""
+    def _plan(self, vrs: tuple[int, ...]) -> _Plan:
+        """Runs of consecutive indices of one array field; scalars keep their getters."""
         plan = self._plans.get(vrs)
         if plan is None:
-            groups: dict[int, tuple[_ArrayField, list[int], list[int]]] = {}
+            runs: list[list] = []
             scalars: list[tuple[int, Any]] = []
+            lazy: list[_LazyOutputs] = []
             for pos, vr in enumerate(vrs):
                 hit = self._field_of.get(vr)
                 if hit is None:
                     scalars.append((pos, self.vars[vr]))
+                    continue
+                field, index = hit
+                if field.lazy is not None and field.lazy not in lazy:
+                    lazy.append(field.lazy)
+                last = runs[-1] if runs else None
+                if last and last[0] is field.values and last[2] == index and last[4] == pos:
+                    last[2], last[4] = index + 1, pos + 1  # extends the run
                 else:
-                    field, index = hit
-                    g = groups.setdefault(id(field), (field, [], []))
-                    g[1].append(index)
-                    g[2].append(pos)
-            arrays = [(f, np.array(idx), np.array(pos)) for f, idx, pos in groups.values()]
-            plan = (arrays, scalars)
+                    runs.append([field.values, index, index + 1, pos, pos + 1])
+            plan = _Plan([tuple(r[:4]) for r in runs], scalars, tuple(lazy), len(vrs))
             self._plans[vrs] = plan
         return plan
 
     def _get(self, vrs: list[int], kind: type) -> list:
-        self._refresh()
-        arrays, scalars = self._plan(tuple(vrs))
-        # one numpy gather per array field: a traffic step moves thousands of values, and a
-        # Python loop over them cost more than the FMU's own step
-        out = np.empty(len(vrs), dtype=_DTYPES[kind])
-        for field, idx, pos in arrays:
-            out[pos] = field.values[idx]
-        for pos, var in scalars:
+        if self._inputs_dirty:
+            self._refresh()
+        plan = self._plans.get(tuple(vrs)) or self._plan(tuple(vrs))
+        for group in plan.lazy:
+            if group.epoch != self._epoch:
+                group.epoch = self._epoch
+                self._guard(group.compute)
+        if plan.single is not None:
+            values, start, stop = plan.single
+            return values[start:stop].tolist()
+        # one slice copy per run of an array field: a traffic step moves thousands of values
+        out = np.empty(plan.n, dtype=_DTYPES[kind])
+        for values, start, stop, pos in plan.runs:
+            out[pos : pos + stop - start] = values[start:stop]
+        for pos, var in plan.scalars:
             if not isinstance(var, kind):
                 raise TypeError(f"variable {var.name} is not of type {kind.__name__}")
             out[pos] = var.getter()
         return out.tolist()
 
     def _set(self, vrs: list[int], values: list) -> None:
-        arrays, scalars = self._plan(tuple(vrs))
-        if arrays:
-            vals = np.asarray(values)
-            for field, idx, pos in arrays:
-                field.values[idx] = vals[pos]
-        for pos, var in scalars:
-            var.setter(values[pos])
+        plan = self._plans.get(tuple(vrs)) or self._plan(tuple(vrs))
+        if plan.single is not None:
+            array, start, stop = plan.single
+            array[start:stop] = values
+        else:
+            if plan.runs:
+                vals = np.asarray(values)
+                for array, start, stop, pos in plan.runs:
+                    array[start:stop] = vals[pos : pos + stop - start]
+            for pos, var in plan.scalars:
+                var.setter(values[pos])
         self._inputs_dirty = True
+        self._epoch += 1
+        self.inputs_set()
+
+    def get_into(self, vrs: tuple[int, ...], out: np.ndarray) -> None:
+        """Read the variables ``vrs`` into the numpy array ``out``: ``get_real`` and friends
+        for a host in this process (the in-process engine of orchestrator.fmu), no lists."""
+        if self._inputs_dirty:
+            self._refresh()
+        plan = self._plans.get(vrs) or self._plan(vrs)
+        for group in plan.lazy:
+            if group.epoch != self._epoch:
+                group.epoch = self._epoch
+                self._guard(group.compute)
+        for values, start, stop, pos in plan.runs:
+            out[pos : pos + stop - start] = values[start:stop]
+        for pos, var in plan.scalars:
+            out[pos] = var.getter()
+
+    def set_from(self, vrs: tuple[int, ...], values: np.ndarray) -> None:
+        """Write the numpy array ``values`` to the variables ``vrs`` (``set_real`` in process)."""
+        plan = self._plans.get(vrs) or self._plan(vrs)
+        for array, start, stop, pos in plan.runs:
+            array[start:stop] = values[pos : pos + stop - start]
+        for pos, var in plan.scalars:
+            var.setter(values[pos].item())
+        self._inputs_dirty = True
+        self._epoch += 1
+        self.inputs_set()
 
     def get_real(self, vrs: list[int]) -> list[float]:
         return self._get(vrs, Real)
@@ -414,6 +513,7 @@ class VbiSlave(Fmi2Slave):
             if var.setter is not None:
                 var.setter(value)
         self._inputs_dirty = True
+        self._epoch += 1
 
     # ----------------------------------------------------------------- model description
     def to_xml(self, model_options: dict[str, str] | None = None) -> ET.Element:

@@ -88,12 +88,7 @@ class VehicleSlave(VbiSlave):
             self.model.set_state(state)
 
     # ------------------------------------------------------------------ input timing
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        super().set_real(vrs, values)
-        self._age, self._x_step = 0.0, None
-
-    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
-        super().set_boolean(vrs, values)
+    def inputs_set(self) -> None:
         self._age, self._x_step = 0.0, None
 
     def current_inputs(self) -> VehicleInputs:

@@ -286,7 +286,7 @@ def bridge_spans() -> tuple[float, ...]:
     from orchestrator.studies.impact import PAPER_SPANS_M
 
     try:
-        from fmus.bridge.model import FIVE_SPAN_SPANS
+        from fmus.bridge.params import FIVE_SPAN_SPANS
     except ImportError:
         return PAPER_SPANS_M
     return tuple(float(s) for s in FIVE_SPAN_SPANS)

@@ -14,7 +14,8 @@ import numpy as np
 import pycba
 import pytest
 
-from fmus.bridge.model import BridgeModel, BridgeParams
+from fmus.bridge.model import BridgeModel
+from fmus.bridge.params import BridgeParams
 
 SPANS = (55.0, 70.0, 90.0, 80.0, 55.0)
 P = BridgeParams()

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fmus.bridge.model import BridgeModel, BridgeParams
+from fmus.bridge.model import BridgeModel
+from fmus.bridge.params import BridgeParams
 
 SPAN = BridgeParams(spans=(30.0,), E=3e10, G=1.2e10, A=5.0, Iy=3.0, Iz=20.0, J=6.0, m=15000.0,
                     Im=9e4, element_size=1.0, f_cut=60.0)  # fmt: skip

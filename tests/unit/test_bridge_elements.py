@@ -5,19 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fmus.bridge.model import (
-    TX,
-    TY,
-    TZ,
-    BridgeParams,
-    U,
-    V,
-    W,
-    assemble,
-    element_matrices,
-    mesh_nodes,
-    point_operator,
-)
+from fmus.bridge.fe import assemble, element_matrices, mesh_nodes, point_operator
+from fmus.bridge.params import TX, TY, TZ, BridgeParams, U, V, W
 
 P = BridgeParams(spans=(30.0,), E=3e10, G=1.2e10, A=5.0, Iy=3.0, Iz=20.0, J=6.0, m=15000.0,
                  Im=9e4, element_size=3.0)  # fmt: skip

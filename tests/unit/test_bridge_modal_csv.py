@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from fmus.bridge.modal_csv import read_modal_csv, write_modal_csv
-from fmus.bridge.model import BridgeModel, BridgeParams
+from fmus.bridge.model import BridgeModel
+from fmus.bridge.params import BridgeParams
 
 L, E, I, MU = 25.0, 2.87e9, 2.9, 2303.0
 P = 1.0e5

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.bridge.model import FIVE_SPAN_SECTION, FIVE_SPAN_SPANS, BridgeModel, BridgeParams
+from fmus.bridge.model import BridgeModel
+from fmus.bridge.params import FIVE_SPAN_SECTION, FIVE_SPAN_SPANS, BridgeParams
 from fmus.bridge.section import five_span_box
 
 ROOT = Path(__file__).resolve().parents[2]
