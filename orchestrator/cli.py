@@ -130,6 +130,13 @@ def _configure_run(p: argparse.ArgumentParser) -> None:
         help="fixed-point iterations per step with state rollback (0: none)",
     )
     p.add_argument("--order", default=None, help="comma-separated Gauss-Seidel order")
+    p.add_argument(
+        "--engine",
+        choices=["fmi", "in-process"],
+        default="fmi",
+        help="fmi: every FMU through its FMI functions (default); in-process: our own FMUs' "
+        "Python code called directly (the same numbers, faster), other FMUs through FMI",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -147,6 +154,7 @@ def run_system(
     iterations: int = 0,
     order: list[str] | None = None,
     progress: bool = False,
+    engine: str = "fmi",
 ) -> dict[str, Any]:
     """Run one system into ``out``: results.csv/.parquet, summary.json, manifest.json."""
     from orchestrator.compose import ensure_fmus
@@ -179,6 +187,7 @@ def run_system(
             extrapolation=extrapolation,
             iterations=iterations,
             order=order,
+            engine=engine,
         )
         manifest["options"] = vars(options)
         sim = CoSimulation(system, options, overrides)
@@ -212,6 +221,7 @@ def run_system(
             manifest["seeds"] = {k: v for k, v in sim.parameters_used.items() if "seed" in k}
             manifest["steps"] = sim.steps_done
             manifest["time_reached"] = sim.time
+            manifest["seconds_per_instance"] = {n: round(s, 6) for n, s in sim.seconds.items()}
             if bar is not None:
                 bar.close()
         manifest.update(status="ok", steps=stats["steps"])
@@ -240,8 +250,14 @@ def _run_run(args: argparse.Namespace) -> int:
         args.iterations,
         args.order.split(",") if args.order else None,
         progress=not args.no_progress,
+        engine=args.engine,
     )
-    print(f"{manifest['steps']} steps in {manifest['wall_time_s']:.2f} s -> {out}")
+    simulated = manifest["time_reached"] - manifest["options"]["start"]
+    wall = manifest["wall_time_s"]
+    print(
+        f"{manifest['steps']} steps ({simulated:g} s simulated) in {wall:.2f} s "
+        f"({simulated / wall:.3g}x real time) -> {out}"
+    )
     return 0
 
 
@@ -340,6 +356,11 @@ _COMMANDS.update(
 )
 
 
+def _command_names() -> set[str]:
+    _load_domain_commands()
+    return set(_COMMANDS)
+
+
 def _load_domain_commands() -> None:
     """Merge the domain subcommands of orchestrator.studies.commands."""
     from orchestrator.studies.commands import COMMANDS
@@ -347,8 +368,9 @@ def _load_domain_commands() -> None:
     _COMMANDS.update(COMMANDS)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argparse tree of ``vbi``."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argparse tree of ``vbi``; with ``only``, the options of that command alone (the
+    others are listed, not configured: a domain command's options import its modules)."""
     _load_domain_commands()
     parser = argparse.ArgumentParser(
         prog="vbi", description="Vehicle-bridge interaction as an FMI co-simulation."
@@ -363,13 +385,16 @@ def build_parser() -> argparse.ArgumentParser:
             default=argparse.SUPPRESS,
             help="show tracebacks of errors",
         )
-        configure(p)
+        if only is None or name == only:
+            configure(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vbi`` console script."""
-    parser = build_parser()
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = next((w for w in words if not w.startswith("-")), None)
+    parser = build_parser(command if command in _command_names() else None)
     args = parser.parse_args(argv)
     _, (_, run) = _COMMANDS[args.command]
     try:

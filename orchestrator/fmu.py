@@ -1,10 +1,12 @@
 """Load FMI 2.0 (and 3.0) co-simulation FMUs through fmpy; batched get/set by value references.
 
 ``FmuInstance`` is one instance of one FMU in a co-simulation. ``Batch`` holds the value
-references of a list of variables of one type in a ctypes array prepared once, and a numpy view
-of the value buffer, so the master's per-step get/set costs one FMI call per type, with no Python
-list building. Log messages of the FMU are collected per instance, so that an error names what
-the FMU itself said.
+references of a list of variables of one type and the numpy array their values live in (its
+own, or a slice of a larger array the master shares between instances), prepared once, so the
+master's per-step get/set is one raw FMI call per type: the FMU's C functions called through
+ctypes on those addresses, without fmpy's Python wrappers, and a set is skipped when the values
+have not changed since the last one. Log messages of the FMU are collected per instance, so
+that an error names what the FMU itself said.
 """
 
 from __future__ import annotations
@@ -210,18 +212,91 @@ def _feedthrough_outputs(md: Any) -> set[str]:
 
 
 class Batch:
-    """Value references of variables of one type, with the buffer their values land in."""
+    """Value references of variables of one type, with the array their values land in.
 
+    ``values`` is the numpy array (float64 for Real, int32 for Integer and Boolean); pass
+    ``values`` to use a slice of a larger array. ``vr`` and ``buffer`` are ctypes views of the
+    references and the values, ``vr_address`` and ``address`` their addresses for raw calls.
+    """
+
+    _DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
     _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 
-    def __init__(self, vtype: str, vrs: list[int]) -> None:
+    def __init__(self, vtype: str, vrs: list[int], values: np.ndarray | None = None) -> None:
         if vtype not in self._CTYPES:
             raise VbiError(f"cannot exchange variables of type {vtype} at every step")
         self.type = vtype
         self.n = len(vrs)
-        self.vr = (ctypes.c_uint * self.n)(*vrs)
-        self.buffer = (self._CTYPES[vtype] * self.n)()
-        self.values = np.ctypeslib.as_array(self.buffer) if self.n else np.zeros(0)
+        self.key = tuple(int(v) for v in vrs)  # what an in-process slave's plans are keyed by
+        self._vr = np.array(vrs, dtype=np.uint32)
+        if values is None:
+            values = np.zeros(self.n, dtype=self._DTYPES[vtype])
+        if values.dtype != self._DTYPES[vtype] or values.shape != (self.n,):
+            raise ValueError(f"Batch values must be ({self.n},) {self._DTYPES[vtype]}")
+        if not values.flags.c_contiguous:
+            raise ValueError("Batch values must be a contiguous array")
+        self.values = values
+        n = max(self.n, 1)  # ctypes views of the numpy memory (fmpy's wrappers take these)
+        self.vr = (ctypes.c_uint * self.n).from_address(self._vr.ctypes.data) if self.n else None
+        self.buffer = (self._CTYPES[vtype] * n).from_address(values.ctypes.data)
+        self.vr_address = self._vr.ctypes.data
+        self.address = values.ctypes.data
+        self.nbytes = values.nbytes
+        self._sent: np.ndarray | None = None  # the values last set, for skipping repeats
+
+    def unchanged(self) -> bool:
+        """Whether ``values`` equal those of the last call (and remember them if not)."""
+        if self._sent is None:
+            self._sent = self.values.copy()
+            self._sent_address = self._sent.ctypes.data
+            return False
+        if _memcmp(self.address, self._sent_address, self.nbytes) == 0:
+            return True
+        ctypes.memmove(self._sent_address, self.address, self.nbytes)
+        return False
+
+    def forget_sent(self) -> None:
+        """The next ``unchanged`` is False (after the FMU's state was set back)."""
+        self._sent = None
+
+
+_memcmp = ctypes.CDLL(None).memcmp
+_memcmp.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+_memcmp.restype = ctypes.c_int
+
+
+class _RawFmi2:
+    """The FMI 2.0 functions of a loaded FMU library called per step, with our prototypes.
+
+    ``dll[name]`` gives a ctypes function object of its own (fmpy's stay as they are); its
+    arguments are plain ints and floats: the component and array addresses.
+    """
+
+    def __init__(self, dll: Any) -> None:
+        p, size, c_int, c_double = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int, ctypes.c_double
+
+        def function(name: str, argtypes: list) -> Any:
+            f = dll[name]
+            f.argtypes = argtypes
+            f.restype = c_int
+            return f
+
+        self.do_step = function("fmi2DoStep", [p, c_double, c_double, c_int])
+        self.get = {t: function(f"fmi2Get{t}", [p, p, size, p]) for t in Batch._CTYPES}
+        self.set = {t: function(f"fmi2Set{t}", [p, p, size, p]) for t in Batch._CTYPES}
+
+
+def make_batches(
+    description: FmuDescription, names: list[str], where: str
+) -> dict[str, tuple[Batch, list[int]]]:
+    """Group ``names`` by type into Batches; returns {type: (batch, positions in names)}."""
+    by_type: dict[str, tuple[list[int], list[int]]] = {}
+    for pos, name in enumerate(names):
+        var = description.variable(name, where)
+        vrs, positions = by_type.setdefault(var.type, ([], []))
+        vrs.append(var.value_reference)
+        positions.append(pos)
+    return {t: (Batch(t, vrs), pos) for t, (vrs, pos) in by_type.items()}
 
 
 class FmuInstance:
@@ -253,6 +328,9 @@ class FmuInstance:
                     self.fmu.setDebugLogging(True, categories)
             except Exception:
                 pass  # logging is a courtesy; an FMU may refuse it
+            self._raw = _RawFmi2(self.fmu.dll)
+            component = self.fmu.component  # an int or a c_void_p, by fmpy version
+            self._component = getattr(component, "value", component)
             self._get = {
                 "Real": self.fmu.fmi2GetReal,
                 "Integer": self.fmu.fmi2GetInteger,
@@ -288,7 +366,9 @@ class FmuInstance:
                 "Integer": lambda c, vr, n, buf: self.fmu.fmi3SetInt32(c, vr, n, buf, n),
             }
             self._native3 = {v.valueReference: v.type for v in md.modelVariables}
+            self._raw = None
         self._fmi3 = description.fmi_version == "3.0"
+        self._seen = 0  # messages already looked at for errors after a get
 
     # ------------------------------------------------------------------ logging and errors
     def _collect(self, status: int, text: str) -> None:
@@ -354,7 +434,16 @@ class FmuInstance:
                     + (f": {said}" if said else "")
                 )
         else:
-            self._call("doStep", self.fmu.doStep, time, step, time=time)
+            status = self._raw.do_step(self._component, time, step, 1)
+            if status > 1:  # fmi2Warning (1) goes on; the FMU's log says what it warned of
+                self._failed("doStep", status, time)
+
+    def _failed(self, what: str, status: int, time: float | None) -> None:
+        """Raise the VbiError of an FMI call that returned ``status``."""
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        said = self.last_error()
+        at = f" at t={time:g} s" if time is not None else ""
+        raise VbiError(f"instance '{self.name}': {what} failed{at}: {said or 'fmi2' + label}")
 
     def terminate_and_free(self) -> None:
         """Terminate and free the instance; never raises (used while cleaning up an error).
@@ -378,55 +467,64 @@ class FmuInstance:
     # ------------------------------------------------------------------ values
     def batch(self, names: list[str], where: str = "") -> dict[str, tuple[Batch, list[int]]]:
         """Group ``names`` by type into Batches; returns {type: (batch, positions in names)}."""
-        by_type: dict[str, tuple[list[int], list[int]]] = {}
-        for pos, name in enumerate(names):
-            var = self.description.variable(name, where or self.name)
-            vrs, positions = by_type.setdefault(var.type, ([], []))
-            vrs.append(var.value_reference)
-            positions.append(pos)
-        return {t: (Batch(t, vrs), pos) for t, (vrs, pos) in by_type.items()}
+        return make_batches(self.description, names, where or self.name)
 
     def get(self, batch: Batch, time: float | None = None) -> np.ndarray:
-        """Read the batch's variables into ``batch.values`` (and return that view)."""
+        """Read the batch's variables into ``batch.values`` (and return that array)."""
         if batch.n:
-            if self._fmi3 and self._fmi3_special(batch):
-                self._get3(batch, time)
+            if self._fmi3:
+                self._get3_batch(batch, time)
                 return batch.values
-            self._call(
-                "get " + batch.type,
-                self._get[batch.type],
-                self.fmu.component,
-                batch.vr,
-                batch.n,
-                batch.buffer,
-                time=time,
+            status = self._raw.get[batch.type](
+                self._component, batch.vr_address, batch.n, batch.address
             )
-            if self.messages and self.messages[-1][0] in ("ERROR", "FATAL"):
-                at = f" at t={time:g} s" if time is not None else ""
-                raise VbiError(
-                    f"instance '{self.name}': get {batch.type} failed{at}: {self.messages[-1][1]}"
-                )
+            if status > 1:
+                self._failed("get " + batch.type, status, time)
+            if len(self.messages) != self._seen:  # a pythonfmu getter logs its failures
+                self._seen = len(self.messages)
+                if self.messages[-1][0] in ("ERROR", "FATAL"):
+                    at = f" at t={time:g} s" if time is not None else ""
+                    raise VbiError(
+                        f"instance '{self.name}': get {batch.type} failed{at}: "
+                        f"{self.messages[-1][1]}"
+                    )
         return batch.values
 
     def set(
         self, batch: Batch, values: np.ndarray | None = None, time: float | None = None
     ) -> None:
-        """Write ``values`` (or what is already in ``batch.values``) to the FMU."""
+        """Write ``values`` (or what is already in ``batch.values``) to the FMU; a set of the
+        same values as the last one is skipped (inputs keep their values in FMI)."""
         if values is not None:
             batch.values[:] = values
-        if batch.n:
-            if self._fmi3 and self._fmi3_special(batch):
-                self._set3(batch, time)
+        if batch.n and not batch.unchanged():
+            if self._fmi3:
+                self._set3_batch(batch, time)
                 return
-            self._call(
-                "set " + batch.type,
-                self._set[batch.type],
-                self.fmu.component,
-                batch.vr,
-                batch.n,
-                batch.buffer,
-                time=time,
+            status = self._raw.set[batch.type](
+                self._component, batch.vr_address, batch.n, batch.address
             )
+            if status > 1:
+                batch.forget_sent()
+                self._failed("set " + batch.type, status, time)
+
+    def _get3_batch(self, batch: Batch, time: float | None) -> None:
+        if self._fmi3_special(batch):
+            self._get3(batch, time)
+            return
+        self._call(
+            "get " + batch.type, self._get[batch.type], self.fmu.component, batch.vr, batch.n,
+            batch.buffer, time=time,
+        )  # fmt: skip
+
+    def _set3_batch(self, batch: Batch, time: float | None) -> None:
+        if self._fmi3_special(batch):
+            self._set3(batch, time)
+            return
+        self._call(
+            "set " + batch.type, self._set[batch.type], self.fmu.component, batch.vr, batch.n,
+            batch.buffer, time=time,
+        )  # fmt: skip
 
     def set_start_value(self, name: str, value: Any, where: str = "") -> None:
         """Set a parameter or start value by name, converting to the variable's type."""

@@ -28,7 +28,7 @@ import math
 import re
 import time as wallclock
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,10 +36,14 @@ import numpy as np
 
 from orchestrator.errors import VbiError
 from orchestrator.fmu import Batch, FmuDescription, FmuInstance
+from orchestrator.inprocess import InProcessInstance, in_process_capable
 from orchestrator.ssp import System, check_system
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 EXTRAPOLATIONS = ("none", "linear")
+ENGINES = ("fmi", "in-process")
+#: rows of a recording block: samples are copied into one array and handed on per block
+BLOCK_ROWS = 1024
 
 
 @dataclass
@@ -54,6 +58,7 @@ class MasterOptions:
     iterations: int = 0
     tolerance: float = 1e-9
     order: list[str] | None = None
+    engine: str = "fmi"
 
     def check(self, where: str = "options") -> None:
         """Raise VbiError for a step, interval or algorithm that cannot run."""
@@ -73,33 +78,32 @@ class MasterOptions:
             )
         if self.iterations < 0:
             raise VbiError(f"{where}: iterations = {self.iterations} must be >= 0")
+        if self.engine not in ENGINES:
+            raise VbiError(f"{where}: engine {self.engine!r} is not one of {ENGINES}")
 
 
-@dataclass
-class _Link:
-    """Coupling values flowing from one source instance into one destination batch."""
-
-    source: str
-    vtype: str
-    source_pos: np.ndarray  # positions in the source's coupling-output batch of that type
-    dest_pos: np.ndarray  # positions in the destination's input batch of that type
-    factor: np.ndarray
-    offset: np.ndarray
-
-
-@dataclass
 class _Node:
-    """One instance with its coupling batches and the history of its coupling outputs."""
+    """One instance in the schedule: its batches and where its inputs come from.
 
-    instance: FmuInstance
-    out_names: dict[str, list[str]] = field(default_factory=dict)  # type -> names
-    out_batch: dict[str, Batch] = field(default_factory=dict)
-    in_batch: dict[str, Batch] = field(default_factory=dict)
-    in_names: dict[str, list[str]] = field(default_factory=dict)
-    links: list[_Link] = field(default_factory=list)
-    y_t: dict[str, np.ndarray] = field(default_factory=dict)  # outputs at t
-    y_prev: dict[str, np.ndarray] = field(default_factory=dict)  # outputs at t - h
-    feedthrough: bool = False
+    ``outputs[type]`` is the instance's coupling outputs, a slice of the master's shared array
+    of that type (``CoSimulation.shared``); ``inputs[type]`` its connected inputs, gathered
+    from the shared array at positions ``gather[type]``, then scaled by ``factor`` and
+    shifted by ``offset`` (Real only; None when every connection is the identity).
+    ``fresh[type]`` marks the inputs whose source comes earlier in the order.
+    """
+
+    def __init__(self, name: str, instance: Any) -> None:
+        self.name = name
+        self.instance = instance
+        self.outputs: dict[str, Batch] = {}
+        self.out_names: dict[str, list[str]] = {}
+        self.inputs: dict[str, Batch] = {}
+        self.gather: dict[str, np.ndarray] = {}
+        self.fresh: dict[str, np.ndarray] = {}
+        self.factor: np.ndarray | None = None
+        self.offset: np.ndarray | None = None
+        self.feedthrough = False
+        self.sources: set[str] = set()
 
 
 def parse_assignment(text: str) -> tuple[str, str, str]:
@@ -144,8 +148,12 @@ class CoSimulation:
         self._check_overrides()
         self.order = self.step_order()
         self.nodes: dict[str, _Node] = {}
+        self.shared: dict[str, np.ndarray] = {}  # every coupling output, one array per type
+        self.seconds: dict[str, float] = {n: 0.0 for n in self.order}  # wall time per instance
         self.parameters_used: dict[str, Any] = {}
         self._instantiated = False
+        self._history = False
+        self._fast = False
         self.steps_done = 0
 
     # ------------------------------------------------------------------ checks
@@ -267,11 +275,17 @@ class CoSimulation:
         return bool(used & self.descriptions[name].feedthrough_outputs)
 
     # ------------------------------------------------------------------ set-up
+    def _new_instance(self, name: str) -> Any:
+        description = self.descriptions[name]
+        if self.options.engine == "in-process" and in_process_capable(description):
+            return InProcessInstance(name, description)
+        return FmuInstance(name, description)
+
     def instantiate(self, recorded: list[tuple[str, str]] | None = None) -> None:
         """Instantiate every FMU, apply parameters, initialise, and wire the batches."""
         try:
             for name in self.order:
-                self.nodes[name] = _Node(FmuInstance(name, self.descriptions[name]))
+                self.nodes[name] = _Node(name, self._new_instance(name))
             self._instantiated = True
             for name in self.order:
                 node = self.nodes[name]
@@ -286,160 +300,244 @@ class CoSimulation:
             for name in self.order:
                 self.nodes[name].instance.exit_initialization()
             self._wire()
+            self._compile()
             self._initial_exchange()
         except BaseException:
             self.close()
             raise
 
     def _wire(self) -> None:
+        """Shared output arrays per type, each node's input batches and their gathers."""
         needed: dict[str, list[str]] = {n: [] for n in self.order}
         for c in self.system.connections:
             if c.start_connector not in needed[c.start_element]:
                 needed[c.start_element].append(c.start_connector)
+        # every coupling output of every node is a slice of one array per type
+        per_type: dict[str, list[tuple[str, list[int], list[str]]]] = {}
+        for name in self.order:
+            desc = self.descriptions[name]
+            by_type: dict[str, list[str]] = {}
+            for var in sorted(needed[name], key=lambda v: desc.variables[v].value_reference):
+                by_type.setdefault(desc.variables[var].type, []).append(var)
+            for vtype, names in by_type.items():
+                vrs = [desc.variables[v].value_reference for v in names]
+                per_type.setdefault(vtype, []).append((name, vrs, names))
+        position: dict[tuple[str, str], tuple[str, int]] = {}  # (node, output) -> (type, index)
+        for vtype, entries in per_type.items():
+            total = sum(len(vrs) for _, vrs, _ in entries)
+            shared = np.zeros(total, dtype=Batch._DTYPES[vtype])
+            self.shared[vtype] = shared
+            at = 0
+            for name, vrs, names in entries:
+                node = self.nodes[name]
+                node.outputs[vtype] = Batch(vtype, vrs, shared[at : at + len(vrs)])
+                node.out_names[vtype] = names
+                for k, var in enumerate(names):
+                    position[(name, var)] = (vtype, at + k)
+                at += len(vrs)
+        index = {n: i for i, n in enumerate(self.order)}
         for name in self.order:
             node = self.nodes[name]
             desc = self.descriptions[name]
             node.feedthrough = self._feeds_through(name)
-            for vtype, (batch, pos) in node.instance.batch(needed[name]).items():
-                node.out_batch[vtype] = batch
-                node.out_names[vtype] = [needed[name][p] for p in pos]
-        for name in self.order:
-            node = self.nodes[name]
-            desc = self.descriptions[name]
-            inputs = [c for c in self.system.connections if c.end_element == name]
-            in_names = [c.end_connector for c in inputs]
-            for vtype, (batch, pos) in node.instance.batch(in_names).items():
-                node.in_batch[vtype] = batch
-                node.in_names[vtype] = [in_names[p] for p in pos]
-            # group connections by (source, type) into vectorised links
-            groups: dict[tuple[str, str], list] = {}
-            for c in inputs:
-                vtype = desc.variables[c.end_connector].type
-                groups.setdefault((c.start_element, vtype), []).append(c)
-            for (src, vtype), conns in groups.items():
-                src_names = self.nodes[src].out_names[vtype]
-                dst_names = node.in_names[vtype]
-                node.links.append(
-                    _Link(
-                        src,
-                        vtype,
-                        np.array([src_names.index(c.start_connector) for c in conns]),
-                        np.array([dst_names.index(c.end_connector) for c in conns]),
-                        np.array([c.factor for c in conns], dtype=float),
-                        np.array([c.offset for c in conns], dtype=float),
-                    )
+            inputs = sorted(
+                (c for c in self.system.connections if c.end_element == name),
+                key=lambda c: desc.variables[c.end_connector].value_reference,
+            )
+            node.sources = {c.start_element for c in inputs}
+            for vtype in Batch._DTYPES:
+                conns = [c for c in inputs if desc.variables[c.end_connector].type == vtype]
+                if not conns:
+                    continue
+                vrs = [desc.variables[c.end_connector].value_reference for c in conns]
+                node.inputs[vtype] = Batch(vtype, vrs)
+                node.gather[vtype] = np.array(
+                    [position[(c.start_element, c.start_connector)][1] for c in conns]
                 )
+                node.fresh[vtype] = np.array([index[c.start_element] < index[name] for c in conns])
+                if vtype == "Real" and any(c.factor != 1.0 or c.offset != 0.0 for c in conns):
+                    node.factor = np.array([c.factor for c in conns], dtype=float)
+                    node.offset = np.array([c.offset for c in conns], dtype=float)
+        self.shared.setdefault("Real", np.zeros(0))
+        self._real_sum = self.shared["Real"].sum  # bound once: called every step
+        self._history = self.options.extrapolation == "linear"
+        if self._history:
+            self._shared_t = {t: a.copy() for t, a in self.shared.items()}
+            self._shared_prev = {t: a.copy() for t, a in self.shared.items()}
 
-    def _read_outputs(self, name: str, at: float | None = None) -> None:
-        """Read the coupling outputs of ``name`` (at time ``at``, default now); check finite."""
-        node = self.nodes[name]
-        at = self.time if at is None else at
-        for vtype, batch in node.out_batch.items():
-            values = node.instance.get(batch, at)
-            if vtype == "Real" and not np.all(np.isfinite(values)):
-                bad = node.out_names[vtype][int(np.flatnonzero(~np.isfinite(values))[0])]
+    def _read_outputs(self, node: _Node, at: float) -> None:
+        for batch in node.outputs.values():
+            node.instance.get(batch, at)
+
+    def _check_finite(self, at: float) -> None:
+        """A non-finite coupling output stops the run, naming it (one sum finds any)."""
+        if math.isfinite(self._real_sum()):
+            return
+        for node in self.nodes.values():
+            batch = node.outputs.get("Real")
+            if batch is not None and not np.all(np.isfinite(batch.values)):
+                k = int(np.flatnonzero(~np.isfinite(batch.values))[0])
                 raise VbiError(
-                    f"instance '{name}': output {bad} = {values[node.out_names[vtype].index(bad)]}"
-                    f" is not finite at t={at:g} s"
+                    f"instance '{node.name}': output {node.out_names['Real'][k]} = "
+                    f"{batch.values[k]} is not finite at t={at:g} s"
                 )
 
     def _initial_exchange(self) -> None:
         """Outputs at t0, then two passes of set-inputs / read-outputs to settle feed-through."""
-        for name in self.order:
-            self._read_outputs(name)
+        t0 = self.options.start
+        for node in self.nodes.values():
+            self._read_outputs(node, t0)
+        self._check_finite(t0)
         for _ in range(2):
-            for name in self.order:
-                self._set_inputs(name, fresh=set(self.order), at="now")
-                self._read_outputs(name)
-        for name in self.order:
-            node = self.nodes[name]
-            for vtype, batch in node.out_batch.items():
-                node.y_t[vtype] = batch.values.copy()
-                node.y_prev[vtype] = batch.values.copy()
+            for node in self.nodes.values():
+                self._set_inputs(node, "latest", t0)
+                self._read_outputs(node, t0)
+        self._check_finite(t0)
+        if self._history:
+            for vtype, values in self.shared.items():
+                self._shared_t[vtype][:] = values
+                self._shared_prev[vtype][:] = values
 
     # ------------------------------------------------------------------ stepping
-    def _set_inputs(self, name: str, fresh: set[str], at: str = "mid") -> None:
-        """Set the inputs of ``name`` from its sources' outputs.
+    def _set_inputs(self, node: _Node, at: str, time: float, all_fresh: bool = False) -> None:
+        """Gather the inputs of ``node`` from its sources' outputs and set them.
 
-        ``fresh`` names the sources already stepped to t+h. ``at`` is where in the step the
-        value is wanted: "mid" for the input held over the coming step, "end" (t+h) to
-        re-evaluate feed-through outputs after a step, "now" at initialisation. Extrapolation
-        only changes "mid" and "end" values.
+        ``at`` is which value of a source is wanted: "latest" (what its outputs hold now: at
+        t+h for a source already stepped in this step, else at t), "mid" (the step's
+        mid-point, for the input held over the coming step) or "end" (t+h, to re-evaluate a
+        feed-through FMU after its step). "mid" and "end" differ from "latest" only with
+        linear extrapolation; ``all_fresh`` says every source is already at t+h (a repeated
+        pass of an iterated step).
         """
-        node = self.nodes[name]
-        linear = self.options.extrapolation == "linear"
-        for link in node.links:
-            src = self.nodes[link.source]
-            real = link.vtype == "Real"
-            if at == "now" or link.source in fresh:
-                values = src.out_batch[link.vtype].values[link.source_pos]
-                if at == "mid" and linear and real and link.source in fresh:
-                    values = 0.5 * (values + src.y_t[link.vtype][link.source_pos])
-            else:
-                values = src.y_t[link.vtype][link.source_pos]
-                if linear and real:
-                    slope = values - src.y_prev[link.vtype][link.source_pos]
-                    values = values + (0.5 if at == "mid" else 1.0) * slope
-            if real:
-                values = values * link.factor + link.offset
-            node.in_batch[link.vtype].values[link.dest_pos] = values
-        for batch in node.in_batch.values():
-            node.instance.set(batch, time=self.time)
+        for vtype, batch in node.inputs.items():
+            values = batch.values
+            self.shared[vtype].take(node.gather[vtype], out=values)
+            if vtype == "Real":
+                if self._history and at != "latest":
+                    self._extrapolate(node, at, all_fresh)
+                if node.factor is not None:
+                    values *= node.factor
+                    values += node.offset
+            node.instance.set(batch, time=time)
 
-    def _pass(self, fresh_from_start: bool) -> None:
+    def _extrapolate(self, node: _Node, at: str, all_fresh: bool) -> None:
+        """Replace the gathered Real inputs by their mid-point (or end) values."""
+        idx, batch = node.gather["Real"], node.inputs["Real"]
+        y_t, y_prev = self._shared_t["Real"][idx], self._shared_prev["Real"][idx]
+        fresh = np.ones(len(idx), bool) if all_fresh else node.fresh["Real"]
+        if self.options.algorithm == "jacobi" and not all_fresh:
+            fresh = np.zeros(len(idx), bool)
+        latest = batch.values
+        if at == "mid":
+            guess = np.where(fresh, 0.5 * (latest + y_t), y_t + 0.5 * (y_t - y_prev))
+        else:
+            guess = np.where(fresh, latest, y_t + (y_t - y_prev))
+        batch.values[:] = guess
+
+    def _pass(self, all_fresh: bool) -> None:
         """One sweep over all FMUs from t to t+h (inputs per algorithm), outputs read.
 
         After its step, a direct feed-through FMU is given its inputs at t+h and its outputs
         are read again, so that what it passes on belongs to t+h and not to the held value.
         """
         t, h = self.time, self.options.step
-        fresh: set[str] = set(self.order) if fresh_from_start else set()
+        end = t + h
         if self.options.algorithm == "gauss-seidel":
-            for name in self.order:
-                self._set_inputs(name, fresh)
-                self.nodes[name].instance.do_step(t, h)
-                fresh.add(name)
-                self._settle(name, fresh)
+            stepped: set[str] = set()
+            for node in self._sequence:
+                self._set_inputs(node, "mid", t, all_fresh)
+                node.instance.do_step(t, h)
+                stepped.add(node.name)
+                self._settle(node, stepped, all_fresh)
         else:
-            for name in self.order:
-                self._set_inputs(name, fresh)
-            for name in self.order:
-                self.nodes[name].instance.do_step(t, h)
-                self._read_outputs(name, t + h)
-            fresh = set(self.order)
-            for name in self.order:
-                if self.nodes[name].feedthrough:
-                    self._settle(name, fresh)
+            for node in self._sequence:
+                self._set_inputs(node, "mid", t, all_fresh)
+            for node in self._sequence:
+                node.instance.do_step(t, h)
+                self._read_outputs(node, end)
+            stepped = set(self.order)
+            for node in self._sequence:
+                if node.feedthrough:
+                    self._settle(node, stepped, True)
+        self._check_finite(end)
 
-    def _settle(self, name: str, fresh: set[str]) -> None:
-        """Read the outputs of ``name`` after its step (re-evaluated at t+h when it can be).
+    def _settle(self, node: _Node, stepped: set[str], all_fresh: bool) -> None:
+        """Read the outputs of ``node`` after its step (re-evaluated at t+h when it can be).
 
         A feed-through FMU is given its inputs at t+h only when they are all known there: every
         source already stepped, or extrapolation on. Setting a lagging input again would tell
         an FMU that holds its inputs to first order (our vehicles) that the value at t is the
         value at t+h.
         """
-        node = self.nodes[name]
-        if node.feedthrough and node.links:
-            known = self.options.extrapolation == "linear" or all(
-                link.source in fresh for link in node.links
-            )
-            if known:
-                self._set_inputs(name, fresh, at="end")
-        self._read_outputs(name, self.time + self.options.step)
+        end = self.time + self.options.step
+        if node.feedthrough and node.inputs:
+            if self._history or all_fresh or node.sources <= stepped:
+                self._set_inputs(node, "end", end, all_fresh)
+        self._read_outputs(node, end)
 
     def step(self) -> None:
         """Advance every FMU from ``self.time`` by one communication step."""
-        if self.options.iterations == 0:
-            self._pass(fresh_from_start=False)
+        if self._fast:
+            self._fast_step()
+        elif self.options.iterations == 0:
+            self._pass(all_fresh=False)
         else:
             self._iterated_step()
-        for node in self.nodes.values():
-            for vtype, batch in node.out_batch.items():
-                node.y_prev[vtype][:] = node.y_t[vtype]
-                node.y_t[vtype][:] = batch.values
+        if self._history:
+            for vtype, values in self.shared.items():
+                self._shared_prev[vtype][:] = self._shared_t[vtype]
+                self._shared_t[vtype][:] = values
         self.steps_done += 1
         self.time = self.options.start + self.steps_done * self.options.step
+
+    def _fast_step(self) -> None:
+        """``_pass`` for plain Gauss–Seidel, flattened: the same calls, fewer Python frames.
+
+        The wall time spent on each instance (its inputs gathered and set, its step, its
+        outputs read) adds up in ``self.seconds``.
+        """
+        t, h = self.time, self.options.step
+        end = t + h
+        clock, seconds = wallclock.perf_counter, self.seconds
+        for node, inputs, factor, offset, settle, outputs in self._program:
+            started = clock()
+            instance = node.instance
+            for source, gather, batch in inputs:
+                source.take(gather, out=batch.values)
+                if factor is not None and batch.type == "Real":
+                    batch.values *= factor
+                    batch.values += offset
+                instance.set(batch, time=t)
+            instance.do_step(t, h)
+            if settle:
+                for source, gather, batch in inputs:
+                    source.take(gather, out=batch.values)
+                    if factor is not None and batch.type == "Real":
+                        batch.values *= factor
+                        batch.values += offset
+                    instance.set(batch, time=end)
+            for batch in outputs:
+                instance.get(batch, end)
+            seconds[node.name] += clock() - started
+        if not math.isfinite(self._real_sum()):
+            self._check_finite(end)
+
+    def _compile(self) -> None:
+        """The plain Gauss–Seidel step as a flat program (``_fast_step``)."""
+        self._sequence = [self.nodes[n] for n in self.order]
+        self._fast = (
+            self.options.algorithm == "gauss-seidel"
+            and self.options.extrapolation == "none"
+            and self.options.iterations == 0
+        )
+        self._program = []
+        before: set[str] = set()
+        for node in self._sequence:
+            before.add(node.name)
+            settle = node.feedthrough and bool(node.inputs) and node.sources <= before
+            inputs = [(self.shared[t], node.gather[t], b) for t, b in node.inputs.items()]
+            outputs = list(node.outputs.values())
+            self._program.append((node, inputs, node.factor, node.offset, settle, outputs))
 
     def _iterated_step(self) -> None:
         for name in self.nodes:
@@ -449,12 +547,14 @@ class CoSimulation:
                 )
         states = {n: node.instance.get_state() for n, node in self.nodes.items()}
         try:
-            self._pass(fresh_from_start=False)
+            self._pass(all_fresh=False)
             for _ in range(self.options.iterations):
                 before = self._coupling_vector()
                 for n, node in self.nodes.items():
                     node.instance.set_state(states[n])
-                self._pass(fresh_from_start=True)
+                    for batch in node.inputs.values():
+                        batch.forget_sent()  # the state holds the inputs of t
+                self._pass(all_fresh=True)
                 after = self._coupling_vector()
                 scale = 1.0 + np.abs(after)
                 if (
@@ -467,7 +567,7 @@ class CoSimulation:
                 node.instance.free_state(states[n])
 
     def _coupling_vector(self) -> np.ndarray:
-        parts = [b.values.astype(float) for n in self.nodes.values() for b in n.out_batch.values()]
+        parts = [a.astype(float) for a in self.shared.values()]
         return np.concatenate(parts) if parts else np.zeros(0)
 
     # ------------------------------------------------------------------ run
@@ -481,33 +581,39 @@ class CoSimulation:
         """Instantiate, step to stop, record, close. Returns run statistics.
 
         ``record`` is a list of glob patterns over ``instance.variable`` names; ``recorder``
-        receives ``start(names, units)``, ``sample(time, values)`` and ``close(status)``.
+        receives ``start(names, units)``, ``samples(times, values)`` (a block of rows) and
+        ``close(status)``.
         """
         started = wallclock.perf_counter()
         recorded = self.match(record or [])
         self.instantiate()
-        readers = self._recording_batches(recorded)
         n_steps = int(round((self.options.stop - self.options.start) / self.options.step))
         every = 1
         if output_interval:
             every = max(1, int(round(output_interval / self.options.step)))
         status = "failed"
+        block = _Block(self, recorded, recorder) if recorder is not None else None
         try:
-            if recorder is not None:
+            if block is not None:
                 units = [self.descriptions[i].variables[v].unit for i, v in recorded]
                 recorder.start([f"{i}.{v}" for i, v in recorded], units)
-                recorder.sample(self.time, self._sample(readers, len(recorded)))
+                block.sample()
+            step = self.step
             for k in range(1, n_steps + 1):
-                self.step()
-                if recorder is not None and (k % every == 0 or k == n_steps):
-                    recorder.sample(self.time, self._sample(readers, len(recorded)))
+                step()
+                if block is not None and (k % every == 0 or k == n_steps):
+                    block.sample()
                 if progress is not None and (k % 200 == 0 or k == n_steps):
                     progress(self.time)
             status = "ok"
         finally:
-            self.close()  # FMUs first: pythonfmu's free after an error is fragile (docs/master.md)
-            if recorder is not None:
-                recorder.close(status)
+            try:
+                if block is not None:
+                    block.flush()  # what was sampled before a failure is kept
+            finally:
+                self.close()  # FMUs first: pythonfmu's free after an error is fragile
+                if recorder is not None:
+                    recorder.close(status)
         return {
             "steps": self.steps_done,
             "wall_time_s": wallclock.perf_counter() - started,
@@ -534,22 +640,6 @@ class CoSimulation:
             found.extend(h for h in hits if h not in found)
         return found
 
-    def _recording_batches(self, recorded: list[tuple[str, str]]) -> list:
-        readers = []
-        for name in self.order:
-            idx = [k for k, (i, _) in enumerate(recorded) if i == name]
-            if idx:
-                names = [recorded[k][1] for k in idx]
-                for _vtype, (batch, pos) in self.nodes[name].instance.batch(names).items():
-                    readers.append((name, batch, np.array([idx[p] for p in pos])))
-        return readers
-
-    def _sample(self, readers: list, n: int) -> np.ndarray:
-        row = np.empty(n)
-        for name, batch, dest in readers:
-            row[dest] = self.nodes[name].instance.get(batch, self.time)
-        return row
-
     def value(self, instance: str, variable: str) -> Any:
         """Current value of one variable (slow path)."""
         return self.nodes[instance].instance.get_value(variable)
@@ -559,6 +649,51 @@ class CoSimulation:
         for node in self.nodes.values():
             node.instance.terminate_and_free()
         self.nodes = {}
+
+
+class _Block:
+    """Samples of the recorded variables, gathered into a block of rows, handed on when full.
+
+    One batch per instance and type reads the recorded variables (one FMI call each per
+    sample) into a row of ``values``; the columns of a batch are next to each other, and put
+    in the order of the recorded names when the block is handed to the recorder.
+    """
+
+    def __init__(self, sim: CoSimulation, recorded: list[tuple[str, str]], recorder: Any) -> None:
+        self.sim = sim
+        self.recorder = recorder
+        self.readers: list[tuple[Any, Batch, int, int]] = []
+        columns: list[int] = []
+        for name in sim.order:
+            idx = [k for k, (i, _) in enumerate(recorded) if i == name]
+            if not idx:
+                continue
+            names = [recorded[k][1] for k in idx]
+            for _vtype, (batch, pos) in sim.nodes[name].instance.batch(names).items():
+                start = len(columns)
+                columns.extend(idx[p] for p in pos)
+                self.readers.append((sim.nodes[name].instance, batch, start, len(columns)))
+        self.order = np.argsort(np.array(columns, dtype=int))  # block column of each name
+        self.values = np.empty((BLOCK_ROWS, len(columns)))
+        self.times = np.empty(BLOCK_ROWS)
+        self.rows = 0
+
+    def sample(self) -> None:
+        row, time, clock = self.rows, self.sim.time, wallclock.perf_counter
+        values, seconds = self.values[row], self.sim.seconds
+        for instance, batch, start, stop in self.readers:
+            started = clock()
+            values[start:stop] = instance.get(batch, time)
+            seconds[instance.name] += clock() - started
+        self.times[row] = time
+        self.rows = row + 1
+        if self.rows == BLOCK_ROWS:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.rows:
+            self.recorder.samples(self.times[: self.rows], self.values[: self.rows, self.order])
+            self.rows = 0
 
 
 def _strongly_connected(names: list[str], edges: set[tuple[str, str]]) -> list[list[str]]:

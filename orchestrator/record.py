@@ -1,15 +1,19 @@
 """Recording of a run: chosen variables to CSV and Parquet, summary.json and manifest.json.
 
-Rows stream to disk as they come (CSV line by line, Parquet in row groups), so memory stays
-bounded however long the run. ``summary.json`` keeps, per variable, the max and min and the times
-they occur. ``manifest.json`` records what is needed to reproduce the run and is written even
-when the run fails (``write_manifest`` is called from a ``finally``).
+Rows stream to disk in blocks (CSV and Parquet written from one Arrow table per row group, by
+pyarrow's C++ writers: the numbers are formatted in C, not in Python), so memory stays bounded
+however long the run. The columns are handed to Arrow as raw buffers, which keeps pandas
+(that ``pyarrow.array`` would import, a second or so) out of the process. ``summary.json``
+keeps, per variable, the max and min and the times they occur. ``manifest.json`` records what
+is needed to reproduce the run and is written even when the run fails (``write_manifest`` is
+called from a ``finally``).
 """
 
 from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import math
 import os
@@ -42,9 +46,10 @@ class Recorder:
         self.names: list[str] = []
         self.units: list[str | None] = []
         self._rows: list[np.ndarray] = []
-        self._times: list[float] = []
-        self._csv = None
-        self._writer = None
+        self._times: list[np.ndarray] = []
+        self._buffered = 0
+        self._csv: Any = None
+        self._writer: Any = None
         self._parquet = None
         self._schema = None
         self.n_rows = 0
@@ -58,9 +63,11 @@ class Recorder:
         import pyarrow as pa
 
         self.names, self.units = list(names), list(units)
-        self._csv = open(self.out_dir / "results.csv", "w", newline="")
-        self._writer = csv.writer(self._csv)
-        self._writer.writerow(["time"] + self.names)
+        self._csv = open(self.out_dir / "results.csv", "wb")
+        header = io.StringIO()
+        csv.writer(header, lineterminator="\n").writerow(["time"] + self.names)
+        self._csv.write(header.getvalue().encode())
+        self._writer = True
         self._schema = pa.schema([("time", pa.float64())] + [(n, pa.float64()) for n in names])
         n = len(names)
         self._max = np.full(n, -np.inf)
@@ -70,32 +77,41 @@ class Recorder:
 
     def sample(self, time: float, values: np.ndarray) -> None:
         """Append one row (values in the order of ``names``)."""
-        self._writer.writerow([repr(float(time))] + [repr(float(v)) for v in values])
-        self._times.append(time)
+        self.samples(np.array([time], dtype=float), np.asarray(values, dtype=float)[None, :])
+
+    def samples(self, times: np.ndarray, values: np.ndarray) -> None:
+        """Append a block of rows: ``values`` (n_rows, n_names) at ``times`` (n_rows,)."""
+        if len(times) == 0:
+            return
+        self._times.append(np.array(times, dtype=float))
         self._rows.append(np.array(values, dtype=float))
-        up = values > self._max
-        self._max[up], self._t_max[up] = values[up], time
-        down = values < self._min
-        self._min[down], self._t_min[down] = values[down], time
-        self.n_rows += 1
-        if len(self._rows) >= self.row_group:
+        if values.size:
+            top, bottom = values.max(axis=0), values.min(axis=0)
+            up, down = top > self._max, bottom < self._min
+            self._t_max[up] = times[values.argmax(axis=0)][up]
+            self._t_min[down] = times[values.argmin(axis=0)][down]
+            self._max[up], self._min[down] = top[up], bottom[down]
+        self.n_rows += len(times)
+        self._buffered += len(times)
+        if self._buffered >= self.row_group:
             self._flush()
 
     def _flush(self) -> None:
         import pyarrow as pa
+        import pyarrow.csv as pa_csv
         import pyarrow.parquet as pq
 
         if not self._rows:
             return
         block = np.vstack(self._rows)
-        arrays = [pa.array(np.array(self._times))] + [
-            pa.array(block[:, j]) for j in range(block.shape[1])
-        ]
+        columns = [np.concatenate(self._times)] + [block[:, j] for j in range(block.shape[1])]
+        arrays = [_arrow_column(c) for c in columns]
         table = pa.Table.from_arrays(arrays, schema=self._schema)
         if self._parquet is None:
             self._parquet = pq.ParquetWriter(self.out_dir / "results.parquet", self._schema)
         self._parquet.write_table(table)
-        self._rows, self._times = [], []
+        pa_csv.write_csv(table, self._csv, pa_csv.WriteOptions(include_header=False))
+        self._rows, self._times, self._buffered = [], [], 0
         self._csv.flush()
 
     def close(self, status: str) -> None:
@@ -120,6 +136,14 @@ class Recorder:
                 "max_abs": _json_number(max(abs(self._max[j]), abs(self._min[j]))),
             }
         _write_json(self.out_dir / "summary.json", summary)
+
+
+def _arrow_column(values: np.ndarray) -> Any:
+    """A float64 Arrow array over a copy of ``values`` (raw buffers: no pandas import)."""
+    import pyarrow as pa
+
+    data = np.ascontiguousarray(values, dtype=float)
+    return pa.Array.from_buffers(pa.float64(), len(data), [None, pa.py_buffer(data)])
 
 
 def _json_number(x: float) -> float | None:
@@ -184,6 +208,11 @@ class MemoryRecorder:
     def sample(self, time: float, values: np.ndarray) -> None:
         self.times.append(float(time))
         self._rows.append(np.array(values, dtype=float))
+
+    def samples(self, times: np.ndarray, values: np.ndarray) -> None:
+        """Append a block of rows (n_rows, n_names) at ``times``."""
+        self.times.extend(float(t) for t in times)
+        self._rows.extend(np.array(values, dtype=float))
 
     def close(self, status: str) -> None:
         self.status = status

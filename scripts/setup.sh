@@ -22,10 +22,12 @@ else
   spec="." stamp=".venv/.installed-$digest"
 fi
 if [ ! -f "$stamp" ] && [ ! -f "$with_tests" ]; then
-  # uv (from PyPI) installs the same packages as pip, in parallel: 13 s instead of 79 s in a
-  # fresh venv here (README, "Dependencies and why"); pip does it if uv cannot be had
+  # uv (from PyPI) installs the same packages as pip, in parallel (README, "Dependencies and
+  # why"); pip does it if uv cannot be had. Both compile the packages' bytecode at install:
+  # where PYTHONDONTWRITEBYTECODE is set, every process would otherwise compile pandas,
+  # scipy and matplotlib from source again (seconds per process)
   if .venv/bin/python -m pip install --quiet uv; then
-    .venv/bin/python -m uv pip install --quiet --python .venv/bin/python -e "$spec"
+    .venv/bin/python -m uv pip install --quiet --compile-bytecode --python .venv/bin/python -e "$spec"
   else
     .venv/bin/python -m pip install --quiet -e "$spec"
   fi

@@ -176,7 +176,8 @@ class Bridge(VbiSlave):
             self.log(f"Bridge: the numpy step runs: {model.kernel_reason}", Fmi2Status.ok)
 
     def _read_slots(self) -> None:
-        self.model.read_into(self.x, self.y, self.w, self.dwdt, self.dwdx, self.v)
+        if self.model is not None:  # a master may read outputs before initialisation ends
+            self.model.read_into(self.x, self.y, self.w, self.dwdt, self.dwdx, self.v)
 
     def advance(self, current_time: float, step_size: float) -> None:
         self.model.advance_loads(self.loads, step_size)

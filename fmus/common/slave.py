@@ -425,12 +425,12 @@ class VbiSlave(Fmi2Slave):
             values, start, stop = plan.single
             return values[start:stop].tolist()
         # one slice copy per run of an array field: a traffic step moves thousands of values
+        if not plan.runs:  # scalars only: no array
+            return [var.getter() for _, var in plan.scalars]
         out = np.empty(plan.n, dtype=_DTYPES[kind])
         for values, start, stop, pos in plan.runs:
             out[pos : pos + stop - start] = values[start:stop]
         for pos, var in plan.scalars:
-            if not isinstance(var, kind):
-                raise TypeError(f"variable {var.name} is not of type {kind.__name__}")
             out[pos] = var.getter()
         return out.tolist()
 

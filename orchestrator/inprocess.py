@@ -1,0 +1,160 @@
+"""The in-process engine: our own FMUs' Python slaves called directly, without FMI calls.
+
+An FMU built by this project (pythonfmu, a ``VbiSlave`` adapter) carries its Python code in
+``resources/``. ``InProcessInstance`` imports that code into this process, as pythonfmu's
+binary does when a Python host loads the FMU, and calls the slave's methods directly: the
+same physics and the same numbers as through FMI, without pythonfmu's C++ layer and the Python
+lists it builds for every get and set. The master drives it exactly as an ``FmuInstance``
+(the same schedule code); ``in_process_capable`` tells which FMUs can run this way — any
+other tool's FMU always goes through FMI.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orchestrator.errors import VbiError
+from orchestrator.fmu import Batch, FmuDescription, _extracted, _to_bool, make_batches
+
+#: the methods a slave needs beyond pythonfmu's (fmus/common/slave.py has them)
+_NEEDED = ("get_into", "set_from", "_get_fmu_state", "_set_fmu_state")
+_CLASS = re.compile(r"^class (\w+)\(", re.MULTILINE)
+_CONVERT = {"Real": float, "Integer": int, "Boolean": _to_bool, "String": str}
+
+
+def _resources(description: FmuDescription) -> Path:
+    return _extracted(description.path) / "resources"
+
+
+def in_process_capable(description: FmuDescription) -> bool:
+    """Whether an FMU is one of ours (pythonfmu, built by ``vbi build``), FMI 2.0."""
+    if description.fmi_version != "2.0":
+        return False
+    resources = _resources(description)
+    return (resources / "slavemodule.txt").is_file() and (resources / "build_info.json").is_file()
+
+
+def _slave_class(resources: Path) -> type:
+    """The adapter class an FMU's resources hold (as pythonfmu finds it)."""
+    module_name = (resources / "slavemodule.txt").read_text().strip()
+    source = (resources / f"{module_name}.py").read_text()
+    names = _CLASS.findall(source)
+    if str(resources) not in sys.path:
+        sys.path.insert(0, str(resources))  # what pythonfmu's binary does too
+    module = importlib.import_module(module_name)
+    for name in names:
+        cls = getattr(module, name, None)
+        if isinstance(cls, type) and all(hasattr(cls, m) for m in _NEEDED):
+            return cls
+    raise VbiError(f"{resources}: no slave class with {', '.join(_NEEDED)} in {module_name}.py")
+
+
+class InProcessInstance:
+    """One instance of one of our FMUs, its slave object called in this process."""
+
+    def __init__(self, name: str, description: FmuDescription) -> None:
+        self.name = name
+        self.description = description
+        self.messages: list[tuple[str, str]] = []
+        resources = _resources(description)
+        try:
+            self.slave: Any = _slave_class(resources)(
+                instance_name=name, resources=str(resources), visible=False
+            )
+        except Exception as exc:  # the adapter's constructor failed: as an FMI instantiate
+            raise VbiError(f"instance '{name}': instantiate failed: {exc}") from exc
+
+    # ------------------------------------------------------------------ messages
+    def _drain(self) -> None:
+        queue = self.slave.log_queue
+        while queue:
+            msg = queue.pop(0)
+            self.messages.append((msg.status.name.upper(), msg.msg))
+
+    def last_error(self) -> str:
+        """The slave's own last error message, or ''."""
+        self._drain()
+        for status, msg in reversed(self.messages):
+            if status in ("ERROR", "FATAL"):
+                return msg
+        return ""
+
+    def _failed(self, what: str, time: float | None) -> VbiError:
+        at = f" at t={time:g} s" if time is not None else ""
+        return VbiError(f"instance '{self.name}': {what} failed{at}: {self.last_error()}")
+
+    # ------------------------------------------------------------------ life cycle
+    def setup(self, start_time: float, stop_time: float | None) -> None:
+        self.slave.setup_experiment(start_time, stop_time, None)
+        self.slave.enter_initialization_mode()
+
+    def exit_initialization(self) -> None:
+        seen = len(self.messages)
+        self.slave.exit_initialization_mode()
+        self._drain()
+        errors = [m for s, m in self.messages[seen:] if s in ("ERROR", "FATAL")]
+        if errors:
+            raise VbiError(f"instance '{self.name}': initialization failed: {errors[-1]}")
+
+    def do_step(self, time: float, step: float) -> None:
+        if not self.slave.do_step(time, step):
+            raise self._failed("doStep", time)
+
+    def terminate_and_free(self) -> None:
+        if self.slave is not None:
+            self.slave.terminate()
+            self.slave = None
+
+    # ------------------------------------------------------------------ values
+    def batch(self, names: list[str], where: str = "") -> dict[str, tuple[Batch, list[int]]]:
+        return make_batches(self.description, names, where or self.name)
+
+    def get(self, batch: Batch, time: float | None = None) -> np.ndarray:
+        if batch.n:
+            self.slave.get_into(batch.key, batch.values)
+            if self.slave.log_queue and self.last_error():
+                raise self._failed("get " + batch.type, time)
+        return batch.values
+
+    def set(
+        self, batch: Batch, values: np.ndarray | None = None, time: float | None = None
+    ) -> None:
+        if values is not None:
+            batch.values[:] = values
+        if batch.n and not batch.unchanged():
+            self.slave.set_from(batch.key, batch.values)
+
+    def set_start_value(self, name: str, value: Any, where: str = "") -> None:
+        var = self.description.variable(name, where or self.name)
+        try:
+            converted = _CONVERT[var.type](value)
+        except (TypeError, ValueError) as exc:
+            raise VbiError(
+                f"{where or self.name}: value {value!r} for {self.name}.{name} is not a "
+                f"valid {var.type}"
+            ) from exc
+        self.slave.vars[var.value_reference].setter(converted)
+
+    def get_value(self, name: str) -> Any:
+        var = self.description.variable(name)
+        getter = {
+            "Real": self.slave.get_real, "Integer": self.slave.get_integer,
+            "Boolean": self.slave.get_boolean, "String": self.slave.get_string,
+        }[var.type]  # fmt: skip
+        return getter([var.value_reference])[0]
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> Any:
+        return self.slave._get_fmu_state()
+
+    def set_state(self, state: Any) -> None:
+        self.slave._set_fmu_state(state)
+
+    def free_state(self, state: Any) -> None:
+        """Nothing to free: the state is a Python object."""
