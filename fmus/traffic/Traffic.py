@@ -34,7 +34,13 @@ class Traffic(VbiSlave):
         p = self.add_parameter
         p("scenario", d.scenario, "'ca' (cellular automaton) or 'convoy'", type_=str)
         p("seed", d.seed, "Seed of the automaton's random numbers", type_=int)
-        p("occupancy", d.occupancy, "Share of all road cells covered by vehicles (rho)", "1")
+        p("occupancy", d.occupancy, "Occupancy rho, read as occupancy_definition says", "1")
+        p(
+            "occupancy_definition",
+            d.occupancy_definition,
+            "'cover': rho = share of all cells covered; 'vehicles': vehicles per cell",
+            type_=str,
+        )
         p("cell_length", d.cell_length, "Length of one CA cell", "m")
         p("ca_dt", d.ca_dt, "Time of one CA step", "s")
         p("approach_length", d.approach_length, "CA road before the bridge", "m")

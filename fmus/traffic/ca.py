@@ -47,6 +47,8 @@ NO_LEADER_GAP = 1 << 30
 #: vehicle types, as in docs/conventions.md
 HEAVY, LIGHT, CAR = 1, 2, 3
 TYPE_NAMES = {HEAVY: "heavy", LIGHT: "light", CAR: "car"}
+#: readings of an occupancy rho (CAParams.occupancy_definition)
+OCCUPANCY_DEFINITIONS = ("cover", "vehicles")
 
 
 @dataclass
@@ -86,6 +88,10 @@ class CAParams:
     arrival_prob : float
         Open road: probability per step and lane that a vehicle arrives (joins the lane's queue
         at the entrance), 0..1.
+    occupancy_definition : str
+        How ``init_ring`` reads an occupancy rho: "cover" (default), the share of the cells of
+        all lanes covered by vehicles; "vehicles", vehicles per cell (rho · n_lanes · n_cells
+        vehicles, whatever their lengths).
     """
 
     n_cells: int = 315
@@ -102,6 +108,7 @@ class CAParams:
     back_gap: int | None = None
     boundary: str = "ring"
     arrival_prob: float = 0.3
+    occupancy_definition: str = "cover"
 
     def __post_init__(self) -> None:
         self.vmax = tuple(int(v) for v in self.vmax)
@@ -147,6 +154,11 @@ class CAParams:
             raise ValueError(f"{c}: nnn_scale = {self.nnn_scale!r} must be 'ratio' or 'absolute'")
         if self.boundary not in ("ring", "open"):
             raise ValueError(f"{c}: boundary = {self.boundary!r} must be 'ring' or 'open'")
+        if self.occupancy_definition not in OCCUPANCY_DEFINITIONS:
+            raise ValueError(
+                f"{c}: occupancy_definition = {self.occupancy_definition!r} must be one of "
+                f"{', '.join(repr(d) for d in OCCUPANCY_DEFINITIONS)}"
+            )
         if self.back_gap is not None and self.back_gap < 0:
             raise ValueError(f"{c}: back_gap = {self.back_gap} must be >= 0")
 
@@ -237,26 +249,33 @@ def make_state(
 
 
 def init_ring(params: CAParams, occupancy: float, rng: np.random.Generator) -> CAState:
-    """Random start: types drawn from the mix until ``occupancy`` of all cells is covered.
+    """Random start: types drawn from the mix until the road holds ``occupancy``.
 
-    Occupancy is the share of the cells of all lanes covered by vehicles (the paper's ρ; with
-    all lengths 1 it is the vehicle density per cell). Lanes are filled to equal cover; gaps
-    are random; speeds start at 0 (the warm-up forgets the start).
+    With ``occupancy_definition = "cover"`` (default) occupancy is the share of the cells of
+    all lanes covered by vehicles (the paper's ρ; with all lengths 1 it is the vehicle density
+    per cell): types are drawn until the cover is closest to it. With ``"vehicles"`` it is
+    vehicles per cell: round(ρ · n_lanes · n_cells) vehicles of types drawn from the mix.
+    Lanes are filled to equal cover; gaps are random; speeds start at 0 (the warm-up forgets
+    the start).
     """
     if not 0.0 <= occupancy < 1.0:
         raise ValueError(f"{COMPONENT}: occupancy = {occupancy} must be in [0, 1)")
     total = params.n_lanes * params.n_cells
     target = occupancy * total
     lengths = np.asarray(params.lengths, dtype=np.int64)
-    guess = int(target / max(1e-9, float(np.dot(params.mix, lengths)))) * 2 + 16
-    types = rng.choice(3, size=guess, p=np.asarray(params.mix)) + 1
-    cum = np.cumsum(lengths[types - 1])
-    # the vehicle count whose cover is closest to the target
-    k = int(np.searchsorted(cum, target))
-    if k > 0 and (k >= cum.size or abs(cum[k - 1] - target) <= abs(cum[k] - target)):
-        k -= 1
-    n = k + 1 if target > 0 else 0
-    types = types[:n]
+    if params.occupancy_definition == "vehicles":
+        n = int(round(target))
+        types = rng.choice(3, size=n, p=np.asarray(params.mix)) + 1
+    else:
+        guess = int(target / max(1e-9, float(np.dot(params.mix, lengths)))) * 2 + 16
+        types = rng.choice(3, size=guess, p=np.asarray(params.mix)) + 1
+        cum = np.cumsum(lengths[types - 1])
+        # the vehicle count whose cover is closest to the target
+        k = int(np.searchsorted(cum, target))
+        if k > 0 and (k >= cum.size or abs(cum[k - 1] - target) <= abs(cum[k] - target)):
+            k -= 1
+        n = k + 1 if target > 0 else 0
+        types = types[:n]
     # greedy: each vehicle joins the lane with less cover, so the lanes hold equal cover
     cover = np.zeros(params.n_lanes, dtype=np.int64)
     lane = np.zeros(n, dtype=np.int64)

@@ -44,7 +44,7 @@ class TrafficConfig:
 
     scenario: str = "ca"  # "ca" | "convoy"
     seed: int = 1
-    occupancy: float = 0.15  # share of all cells covered by vehicles (the paper's rho)
+    occupancy: float = 0.15  # the paper's rho, read as occupancy_definition says
     cell_length: float = 7.5  # m
     ca_dt: float = 1.0  # s, one CA step
     approach_length: float = 1005.0  # m, road before the bridge
@@ -62,6 +62,7 @@ class TrafficConfig:
     lane_change: bool = _CA.lane_change
     p_change: float = _CA.p_change
     boundary: str = _CA.boundary  # "ring" | "open"
+    occupancy_definition: str = _CA.occupancy_definition  # "cover" | "vehicles"
     arrival_rate: float = 0.3  # veh/s per lane (open road)
     warmup_factor: float = 10.0  # warm-up steps = factor x cells of all lanes
     zone_start: float = -100.0  # m
@@ -133,6 +134,7 @@ class TrafficConfig:
             p_change=self.p_change,
             boundary=self.boundary,
             arrival_prob=self.arrival_rate * self.ca_dt,
+            occupancy_definition=self.occupancy_definition,
         )
 
     def validate(self) -> None:

@@ -172,3 +172,15 @@ def test_bad_parameter_is_an_fmi_error_at_initialisation(traffic_fmu, capfd):
     assert "[ERROR]" in log and "Traffic: occupancy = 1.5 must be in [0, 1)" in log
     with pytest.raises(Exception, match="fmi2DoStep"):
         slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+
+
+def test_occupancy_definition_is_declared_and_checked(traffic_fmu, capfd):
+    _, _, md = traffic_fmu
+    var = {v.name: v for v in md.modelVariables}["occupancy_definition"]
+    assert (var.type, var.causality, var.start) == ("String", "parameter", "cover")
+    assert "vehicles per cell" in var.description
+    slave, vr = open_slave(traffic_fmu, "reading", logging=True, occupancy_definition="density")
+    log = capfd.readouterr().out
+    assert "[ERROR]" in log and "occupancy_definition = 'density' must be one of" in log
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
