@@ -276,13 +276,16 @@ def init_ring(params: CAParams, occupancy: float, rng: np.random.Generator) -> C
             k -= 1
         n = k + 1 if target > 0 else 0
         types = types[:n]
-    # greedy: each vehicle joins the lane with less cover, so the lanes hold equal cover
-    cover = np.zeros(params.n_lanes, dtype=np.int64)
-    lane = np.zeros(n, dtype=np.int64)
-    for i, t in enumerate(types):
-        j = int(np.argmin(cover))
-        lane[i] = j
-        cover[j] += lengths[t - 1]
+    # greedy: each vehicle joins the lane with less cover (the first on a tie), so the lanes
+    # hold equal cover; plain Python ints, as a loop over numpy scalars is slow
+    cover_list = [0] * params.n_lanes
+    lanes = []
+    for ln in lengths[types - 1].tolist():
+        j = min(range(params.n_lanes), key=cover_list.__getitem__)
+        lanes.append(j)
+        cover_list[j] += ln
+    cover = np.array(cover_list, dtype=np.int64)
+    lane = np.array(lanes, dtype=np.int64)
     if np.any(cover > params.n_cells):
         raise ValueError(f"{COMPONENT}: occupancy = {occupancy} does not fit on the road")
     pos = np.zeros(n, dtype=np.int64)
