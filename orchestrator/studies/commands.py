@@ -66,6 +66,9 @@ def _configure_system(p: argparse.ArgumentParser) -> None:
                        help="occupancy 0.07, 0.15, 0.30 (default median)")  # fmt: skip
     level.add_argument("--rho", type=float, default=None, help="occupancy of the CA")
     t.add_argument("--seed", type=int, default=1, help="traffic seed")
+    t.add_argument("--traffic-set", default="traffic_paper",
+                   help="the CA's parameter set in ssp/params: traffic_paper (calibrated to the "
+                        "paper's table 1, default) or traffic_uncalibrated")  # fmt: skip
     t.add_argument("--path", choices=["coupled", "edwl"], default="edwl")
     _road_arguments(t)
     t.add_argument("--database", type=Path, default=None, help="EDWL database (vbi edwl build)")
@@ -108,6 +111,7 @@ def _run_system(args: argparse.Namespace) -> int:
     builder = traffic_system(
         name, rho=rho, seed=args.seed, path=args.path, road=road, database=args.database,
         scale=1.0 if scale is None else scale, stop=args.stop, step=step, n_slots=n_slots,
+        traffic_set=args.traffic_set,
     )  # fmt: skip
     out = args.out or REPO_ROOT / "results" / "systems" / f"{name}.ssd"
     path = builder.write(out)

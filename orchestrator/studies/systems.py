@@ -233,9 +233,18 @@ def traffic_record_patterns() -> list[str]:
     ]
 
 
-def traffic_parameters(rho: float, seed: int, zone: tuple[float, float] = TRAFFIC_ZONE) -> dict:
-    """Traffic FMU parameters of a CA run: occupancy rho, seed, the modelled zone."""
+def traffic_parameters(
+    rho: float,
+    seed: int,
+    zone: tuple[float, float] = TRAFFIC_ZONE,
+    traffic_set: str = "traffic_paper",
+) -> dict:
+    """Traffic FMU parameters of a CA run: occupancy rho, seed, the modelled zone, and the
+    automaton's rules from ``ssp/params/<traffic_set>.ssv`` (``traffic_paper``: calibrated to
+    the paper's table 1; ``traffic_uncalibrated``: the FMU's built-in defaults; docs/traffic.md).
+    """
     return {
+        **ssv(traffic_set),
         "scenario": "ca",
         "occupancy": float(rho),
         "seed": int(seed),
@@ -276,6 +285,7 @@ def traffic_system(
     zone: tuple[float, float] = TRAFFIC_ZONE,
     bridge_parameters: dict[str, Any] | None = None,
     traffic_overrides: dict[str, Any] | None = None,
+    traffic_set: str = "traffic_paper",
 ) -> SystemBuilder:
     """Stochastic two-lane traffic (CA, occupancy ``rho``, ``seed``) on the 5-span bridge.
 
@@ -299,8 +309,10 @@ def traffic_system(
     traffic_overrides : dict or None
         Further Traffic FMU parameters (e.g. ``{"p_slow": 0.0}``: no random slowing, so free
         traffic keeps its speed).
+    traffic_set : str
+        The automaton's parameter set, ``traffic_parameters``.
     """
-    traffic = {**traffic_parameters(rho, seed, zone), **(traffic_overrides or {})}
+    traffic = {**traffic_parameters(rho, seed, zone, traffic_set), **(traffic_overrides or {})}
     slots = dict(n_slots) if n_slots is not None else traffic_slots(traffic, stop)
     return _traffic_bridge_system(name, traffic, slots, path=path, road=road, database=database,
                                   scale=scale, stop=stop, step=step, tyre_seeds=tyre_seeds,

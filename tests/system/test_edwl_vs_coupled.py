@@ -40,11 +40,13 @@ TOLERANCE = 0.05  # of each span's max deflection (module docstring)
 
 def run(path: str, database, road) -> dict[str, np.ndarray]:
     overrides = {"p_slow": 0.0}
-    slots = traffic_slots({**traffic_parameters(0.07, 3), **overrides}, STOP)
+    # every vehicle's speed limit 37.5 m/s, the database's speed (the calibrated set has 30)
+    rules = "traffic_uncalibrated"
+    slots = traffic_slots({**traffic_parameters(0.07, 3, traffic_set=rules), **overrides}, STOP)
     step = 1e-3 if path == "coupled" else 5e-3
     builder = traffic_system(f"free_{path}", rho=0.07, seed=3, path=path, road=road,
                              database=database, stop=STOP, step=step, n_slots=slots,
-                             traffic_overrides=overrides)  # fmt: skip
+                             traffic_overrides=overrides, traffic_set=rules)  # fmt: skip
     rec = MemoryRecorder()
     CoSimulation(builder.system(), MasterOptions(step=step, stop=STOP)).run(
         traffic_record_patterns(), rec
