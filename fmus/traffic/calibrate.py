@@ -13,11 +13,11 @@ What is calibrated, and why this way (results in docs/traffic.md, section 8):
   1005 + 350 + 1005 m road of 7.5 m cells, one step = 1 s, the highest speed 5 cells/s =
   135 km/h, lambda1 = 0.2, lambda2 = 0.05, the mix 0.2 / 0.3 / 0.5, the warm-up of 10 x cells.
 - Free (the paper does not state them), each over a range a traffic engineer would accept:
-  the random slowing p (0.10-0.50, the range of the NaSch literature), the speed limit of
-  each type (heavy trucks 3-4 cells/s = 81-108 km/h, light trucks and buses 3-5, cars 4-5:
-  never above the highway's 5), the lengths in cells with the gap of a standing queue (heavy
-  2-4 = 15-30 m, light 1-2, car 1 = 7.5 m), the lane-change probability (0.2-1.0) and the
-  reading of "occupancy" (share of the cells covered, or vehicles per cell).
+  the random slowing p (0.10-0.50, around the NaSch literature's 0.25 and 0.5), the speed
+  limit of each type (heavy trucks 3-4 cells/s = 81-108 km/h, light trucks and buses 3-5,
+  cars 4-5: never above the highway's 5), the lengths in cells with the gap of a standing
+  queue (heavy 2-4 = 15-30 m, light 1-2, car 1 = 7.5 m), the lane-change probability
+  (0.2-1.0) and the reading of "occupancy" (share of the cells covered, or vehicles per cell).
 - Objective: J = sum over the six numbers of (relative residual / tolerance)^2, tolerance 5 %
   for a mean and 20 % for a standard deviation (the targets), so a number within its target
   adds at most 1. A number is the mean over the seeds (1-3; 1-6 in step 3) of the statistic of
@@ -31,8 +31,8 @@ What is calibrated, and why this way (results in docs/traffic.md, section 8):
      measures (6300-step warm-up) over 3600 s with the seeds 1-6; the best of them is the
      calibrated set, its numbers are the reported fit (the FMU's built-in defaults are
      measured alike, for comparison).
-  The short warm-up of steps 1-2 changes the statistics by less than the seeds' spread (the
-  automaton forgets its random start within a few hundred steps; docs/traffic.md).
+  The short warm-up of steps 1-2 changes the statistics by less than the seeds' spread
+  (measured: docs/traffic.md, section 8).
 - All runs are ``ensemble.Ensemble``: the automaton of ``ca.step``, draw for draw, for many
   rings at once.
 """
@@ -70,8 +70,8 @@ P_COARSE = (0.15, 0.25, 0.35, 0.45)
 P_FINE_OFFSETS = (-0.05, -0.025, 0.0, 0.025, 0.05)
 P_CHANGE = (0.2, 0.5, 0.8, 1.0)
 P_CHANGE_COARSE = 0.8
-KEEP = 3  # structures refined in step 2
-BATCH = 16  # candidates per ensemble (x 3 occupancies x 3 seeds rings)
+KEEP = 3  # structures refined in step 2, and finalists of step 3
+BATCH = 16  # candidates per ensemble, each 3 occupancies x the seeds rings
 
 REPO = Path(__file__).resolve().parents[2]
 SSV_DIR = REPO / "ssp" / "params"
