@@ -2,8 +2,10 @@
 
 A thin pythonfmu adapter over fmus/road/model.py. The profile is generated once, when the
 master leaves initialisation mode, on a fine grid over the whole road; each step only
-interpolates. Outputs point[k].r and point[k].drdx are direct feed-through of point[k].x and
-point[k].y. The variables are listed in docs/road.md.
+interpolates, in one call of the compiled query (fmus/road/road_kernel.c) on the point
+variables' own arrays, or of the numpy ``RoadModel.query`` where no kernel loads. Outputs
+point[k].r and point[k].drdx are direct feed-through of point[k].x and point[k].y. The
+variables are listed in docs/road.md.
 
 Structural parameters (resources/structure.json): ``n_points`` (K, default 8) and
 ``n_lanes`` (default 2).
@@ -12,6 +14,7 @@ Structural parameters (resources/structure.json): ``n_points`` (K, default 8) an
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 from pythonfmu.enums import Fmi2Status
@@ -141,6 +144,7 @@ class Road(VbiSlave):
             depends_on=["x"],
         )
         self.model: RoadModel | None = None
+        self._evaluate: Callable[[], None] | None = None
 
     # ------------------------------------------------------------------ physics set-up
     def _measured(self, names: tuple[str, ...]) -> MeasuredProfile | None:
@@ -203,6 +207,10 @@ class Road(VbiSlave):
             centre_lines=self.centre_lines,
         )
         self.model = RoadModel(config)
+        # the step's query, on the point variables' own arrays: one C call per step
+        self._evaluate = self.model.bind_points(self.x, self.y, self.r, self.drdx)
+        if self.model.kernel is None:
+            self.log(f"Road: the numpy query runs: {self.model.kernel_reason}", Fmi2Status.ok)
         self.phi_n0 = rough.phi_n0
         self.phi_n0_model = rough.phi_n0_model
         self.IRI = rough.iri if math.isfinite(rough.iri) else 0.0
@@ -217,11 +225,9 @@ class Road(VbiSlave):
 
     # ------------------------------------------------------------------ stepping
     def update_outputs(self) -> None:
-        if self.model is None:
+        if self._evaluate is None:
             return
-        r, s = self.model.query(self.x, self.y)
-        self.r[:] = r
-        self.drdx[:] = s
+        self._evaluate()  # point[k].r, point[k].drdx in place
         self.n_out_of_range = self.model.out_of_range
 
     def advance(self, current_time: float, step_size: float) -> None:

@@ -5,7 +5,9 @@ roughness coefficient (directly, by class, or from the deterioration model of th
 lays out two wheel tracks per lane, generates their profiles once on a fine grid over the
 whole road (approach road, deck, exit road: one continuous profile), blends in measured
 profiles, averages over the tyre patch, and answers queries r(x, y), dr/dx(x, y) by cubic
-Hermite interpolation of the grid values and their exact slopes.
+Hermite interpolation of the grid values and their exact slopes. The numpy ``query`` is the
+definition; ``bind_points`` runs the same arithmetic compiled (``kernel.py``,
+``road_kernel.c``) for the Road FMU's step when the kernel is available.
 
 Axes (docs/conventions.md): x along the road in the direction of travel, the bridge from
 x = 0 to 350 m; y lateral, positive to the left, deck centreline y = 0. The right wheel track
@@ -16,6 +18,7 @@ positive up, in m.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +27,7 @@ from fmus.common.arrays import clip
 from fmus.road import measured as meas
 from fmus.road import profile as prof
 from fmus.road.deterioration import FORMS, Deterioration, iri_from_phi
+from fmus.road.kernel import RoadKernel
 from fmus.road.psd import (
     ISO8608_CLASSES,
     N0_PAPER,
@@ -273,6 +277,9 @@ class RoadModel:
     ----------
     config : RoadConfig
         The road; checked here (ValueError on bad input).
+    compiled : bool
+        Let ``bind_points`` query with the compiled kernel when it is available (else the
+        numpy ``query``).
 
     Attributes
     ----------
@@ -288,7 +295,7 @@ class RoadModel:
         The random-phase components of the synthetic part (before the patch average).
     """
 
-    def __init__(self, config: RoadConfig) -> None:
+    def __init__(self, config: RoadConfig, compiled: bool = True) -> None:
         config.check()
         self.config = config
         self.psd = PowerLawPSD(config.phi_n0, N0_PAPER, config.w, config.n1, config.n2)
@@ -326,6 +333,9 @@ class RoadModel:
         self._inverse_gaps = np.append(np.where(gaps > 0, 1.0 / np.where(gaps > 0, gaps, 1), 0), 0)
         self._cubic_table: np.ndarray | None = None  # built on the first query (_cubics)
         self.out_of_range = 0
+        self._compiled = compiled
+        self._kernel: RoadKernel | None = None  # built by the first bind_points (kernel)
+        self.kernel_reason = "not yet loaded" if compiled else "compiled=False"
 
     def _blend_measured(self, m: meas.MeasuredProfile) -> None:
         """Replace the synthetic profile by the measured one over its range, with C1 ramps."""
@@ -397,14 +407,7 @@ class RoadModel:
         """
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
-        if x.shape != y.shape:
-            raise ValueError(f"Road: x has shape {x.shape} but y has shape {y.shape}")
-        if not math.isfinite(float(x.sum()) + float(y.sum())):
-            bad = np.flatnonzero(~(np.isfinite(x) & np.isfinite(y)))[0]
-            raise ValueError(
-                f"Road: point[{bad + 1}] has x = {float(x.flat[bad])!r}, "
-                f"y = {float(y.flat[bad])!r} m: not finite"
-            )
+        check_points(x, y)
         xf, yf = x.ravel(), y.ravel()
         n_cells = self.x_grid.size - 1
         u = (xf - self.x0) / self.dx
@@ -426,12 +429,74 @@ class RoadModel:
             drdx[outside] = 0.0
         return r.reshape(x.shape), drdx.reshape(x.shape)
 
+    @property
+    def kernel(self) -> RoadKernel | None:
+        """The compiled query of this profile, or None (``kernel_reason`` says why)."""
+        if self._compiled and self._kernel is None:
+            kernel = RoadKernel(self)
+            self.kernel_reason = kernel.reason
+            if kernel.available:
+                self._kernel = kernel
+            else:
+                self._compiled = False  # do not try again
+        return self._kernel
+
+    def bind_points(
+        self, x: np.ndarray, y: np.ndarray, r: np.ndarray, drdx: np.ndarray
+    ) -> Callable[[], None]:
+        """The query of fixed arrays as one call: ``r[:], drdx[:] = query(x, y)``.
+
+        x, y (m) are read and r (m), drdx (1) written in place at each call of the returned
+        function, with the compiled kernel when it is available (one C call on pointers set
+        here, which is why the arrays must stay in place: C-contiguous floats of one shape),
+        else with ``query``. Points off the road count in ``out_of_range`` the same way;
+        a point that is not finite raises the same ValueError.
+        """
+        kernel = self.kernel
+        if kernel is None:
+
+            def evaluate() -> None:
+                r[:], drdx[:] = self.query(x, y)
+
+            return evaluate
+        bound = kernel.bind(x, y, r, drdx)  # the closure keeps it (and its struct) alive
+        call, arg = bound.call, bound.arg
+
+        def evaluate_compiled() -> None:
+            n = call(arg)
+            if n:
+                if n < 0:
+                    check_points(*bound.arrays[:2])  # raises, naming the point
+                self.out_of_range += n
+
+        return evaluate_compiled
+
+    def __getstate__(self) -> dict:
+        # a copy or pickle rebuilds its kernel on first use (ctypes pointers do not travel)
+        state = self.__dict__.copy()
+        state["_kernel"] = None
+        state["_compiled"] = self._compiled or self._kernel is not None
+        return state
+
     def track(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Grid x (m), elevation r (m) and slope (1) of the track called ``name``."""
         if name not in self.track_names:
             raise ValueError(f"Road: track {name!r} is not one of {self.track_names}")
         i = self.track_names.index(name)
         return self.x_grid, self.r[i], self.s[i]
+
+
+def check_points(x: np.ndarray, y: np.ndarray) -> None:
+    """ValueError unless the query points x, y (m) have one shape and are finite; the error
+    names the first bad point (1-based, as the FMU's point[k])."""
+    if x.shape != y.shape:
+        raise ValueError(f"Road: x has shape {x.shape} but y has shape {y.shape}")
+    if not math.isfinite(float(x.sum()) + float(y.sum())):
+        bad = np.flatnonzero(~(np.isfinite(x) & np.isfinite(y)))[0]
+        raise ValueError(
+            f"Road: point[{bad + 1}] has x = {float(x.flat[bad])!r}, "
+            f"y = {float(y.flat[bad])!r} m: not finite"
+        )
 
 
 def deterioration_from_params(

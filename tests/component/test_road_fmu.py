@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import zipfile
 
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from fmus.common.kernel import library_name
 from fmus.road.deterioration import Deterioration
 from fmus.road.measured import read_profile_csv
 from fmus.road.model import RoadConfig, RoadModel
@@ -184,3 +186,30 @@ def test_fmu_caps_eq24_past_class_e_and_says_so(road_fmu, tmp_path):
     assert iri == pytest.approx(float(det.iri(20.0)), rel=1e-14)
     warnings = [m for status, m in inst.messages if status == 1]  # 1 = fmi2Warning
     assert any("capped at phi_n0_max" in m for m in warnings), inst.messages
+
+
+def test_fmu_carries_its_compiled_query_and_steps_points_off_the_road(road_fmu, tmp_path):
+    # the kernel beside its source in the FMU (vbi build), so a host needs no compiler
+    with zipfile.ZipFile(road_fmu) as zf:
+        names = zf.namelist()
+    assert f"resources/fmus/road/{library_name('fmus/road/road_kernel.c')}" in names
+    inst = RoadInstance(road_fmu, {"seed": 2, "roughness_mode": 3, "class_given": 3}, tmp_path)
+    try:
+        inst.fmu.exitInitializationMode()
+        x, y = _points()
+        rows = []
+        for k in range(3):  # moving points, the last one off the road's end at the last step
+            xk = x + 3.7 * k + np.where(k == 2, [-10.0, 0, 0, 0, 0, 10.0], 0.0)
+            rows.append((xk, *_query(inst, xk, y)))
+            (n_off,) = inst.fmu.getInteger([inst.vr["n_out_of_range"]])
+            inst.fmu.doStep(currentCommunicationPoint=1e-3 * k, communicationStepSize=1e-3)
+        said = [m for _, m in inst.messages if "numpy query runs" in m]
+    finally:
+        inst.close()
+    assert not said, said  # the compiled query ran
+    model = RoadModel(RoadConfig(phi_n0=80e-6, seed=2))
+    for xk, r, s in rows:
+        r_ref, s_ref = model.query(xk, y)
+        np.testing.assert_allclose(r, r_ref, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(s, s_ref, rtol=0, atol=1e-15)
+    assert n_off == model.out_of_range == 1  # x = 1367.4 m > x_max; -1002.6 m is on it
