@@ -3,9 +3,15 @@
 Structural parameters (resources/structure.json): ``n_slots_heavy``, ``n_slots_light``,
 ``n_slots_car``. Slots are numbered 1..N, heavy-truck slots first, then light trucks, then cars.
 docs/traffic.md lists every variable with its unit and meaning.
+
+The model writes the slot outputs straight into the slot variables' arrays (``use_outputs``),
+with its compiled step (fmus/traffic/traffic_kernel.c) where it loads: a communication step is
+one C call, and the statistics are copied only when the automaton has moved on.
 """
 
 from __future__ import annotations
+
+from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
 from fmus.traffic.model import TrafficConfig, TrafficModel
@@ -21,7 +27,7 @@ class Traffic(VbiSlave):
         "braking) or a convoy; per slot: active, type, lane, y, x, v of one vehicle"
     )
     author = "vbi-cosim"
-    state_attributes = ("model",)
+    state_attributes = ("traffic_state",)
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)
@@ -88,6 +94,7 @@ class Traffic(VbiSlave):
         o("stats.n_bridge", "output", 0, "Vehicles on the bridge now", type_=int)
         o("n_in_zone", "output", 0, "Vehicles in the modelled zone now", type_=int)
         self.model: TrafficModel | None = None
+        self._stats_node = -1  # the CA node the statistics outputs were copied at
         self._write_slots_type()
 
     def _write_slots_type(self) -> None:
@@ -101,24 +108,43 @@ class Traffic(VbiSlave):
         return TrafficConfig.from_parameters({n: getattr(self, n) for n in names})
 
     def initialize(self) -> None:
-        self.model = TrafficModel(self._config(), self.n_slots)
+        self._adopt(TrafficModel(self._config(), self.n_slots))
+        if self.model.kernel is None:
+            self.log(f"Traffic: the numpy step runs: {self.model.kernel_reason}", Fmi2Status.ok)
+
+    def _adopt(self, model: TrafficModel) -> None:
+        """Make ``model`` this FMU's: it writes the slot outputs into the slot variables."""
+        self.model = model
+        model.use_outputs(self.active, self.lane, self.y, self.x, self.v)
+        self._stats_node = -1
         self._publish()
 
     def advance(self, current_time: float, step_size: float) -> None:
-        self.model.advance(current_time + step_size)
+        self.model.advance(current_time + step_size)  # slot outputs in place
         self._publish()
 
     def _publish(self) -> None:
         m = self.model
-        self.active[:] = m.active
-        self.lane[:] = m.lane
-        self.y[:] = m.y
-        self.x[:] = m.x
-        self.v[:] = m.v
-        v_mean, v_std, density, flow, n_bridge = m.statistics()
-        self.stats_v_mean = float(v_mean)
-        self.stats_v_std = float(v_std)
-        self.stats_density = float(density)
-        self.stats_flow = float(flow)
-        self.stats_n_bridge = int(n_bridge)
-        self.n_in_zone = int(m.n_in_zone)
+        self.n_in_zone = m.n_in_zone
+        if m.K != self._stats_node:  # the statistics change once per CA step
+            self._stats_node = m.K
+            v_mean, v_std, density, flow, n_bridge = m.statistics()
+            self.stats_v_mean = float(v_mean)
+            self.stats_v_std = float(v_std)
+            self.stats_density = float(density)
+            self.stats_flow = float(flow)
+            self.stats_n_bridge = int(n_bridge)
+
+    # ------------------------------------------------------------------ FMU state
+    @property
+    def traffic_state(self) -> TrafficModel | None:
+        """The traffic model, saved (deep-copied) and restored by get/set FMU state."""
+        return self.model
+
+    @traffic_state.setter
+    def traffic_state(self, model: TrafficModel | None) -> None:
+        # the base class passes a fresh copy of the saved model: this FMU may take it
+        if model is None:
+            self.model = None
+        else:
+            self._adopt(model)

@@ -14,6 +14,11 @@ so it ends at ``road_end`` (the 2360 m of the paper make 315 cells, 2362.5 m). A
 the front edge of its front cell (the 7.5 m cell makes the metre between bumper and front axle
 immaterial). On the ring, x runs from -approach_length up to ``road_end`` and starts again;
 each wrap begins a new lap.
+
+Per communication step only the current interval is evaluated and the slots updated:
+``TrafficModel.advance`` runs that in one call of the compiled kernel (``kernel.py``,
+``traffic_kernel.c``) when it is available; its numpy code is the definition and runs otherwise.
+The automaton and everything else done once per CA step stay numpy.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import numpy as np
 
 from fmus.traffic import ca
 from fmus.traffic.convoy import parse_convoy
+from fmus.traffic.kernel import TrafficKernel
 from fmus.traffic.kinematics import eval_quintic, evaluate, interval_speeds, quintic_to_rest
 from fmus.traffic.slots import SlotTable
 
@@ -271,6 +277,7 @@ class StatsWindow:
         self.samples: deque[tuple[float, float, int, int]] = deque(
             maxlen=max(1, int(round(cfg.stats_window / cfg.ca_dt)))
         )
+        self._values: tuple[float, float, float, float, int] | None = None  # of the samples
 
     def add(self, prev: Snapshot | None, now: Snapshot) -> None:
         x = global_x(now.X, self.wrap, self.x_offset)
@@ -289,9 +296,15 @@ class StatsWindow:
                 else:
                     crossings = int(np.sum(np.floor(b / self.wrap) - np.floor(a / self.wrap)))
         self.samples.append((float(v.sum()), float(np.dot(v, v)), int(v.size), crossings))
+        self._values = None
 
     def values(self) -> tuple[float, float, float, float, int]:
         """(mean speed m/s, its standard deviation m/s, density 1/m per lane, flow 1/s, n now)."""
+        if self._values is None:  # read every communication step, changed once per node
+            self._values = self._compute()
+        return self._values
+
+    def _compute(self) -> tuple[float, float, float, float, int]:
         if not self.samples:
             return 0.0, 0.0, 0.0, 0.0, 0
         s = np.array(self.samples, dtype=float)
@@ -316,16 +329,25 @@ class TrafficModel:
     cfg : TrafficConfig
     n_slots : tuple of 3 int
         Slots for heavy trucks, light trucks, cars.
+    assign : bool
+        Assign the slots at t = 0 (False: the vehicles only, for ``goto``).
+    compiled : bool
+        Step ``advance`` with the compiled kernel when it is available (else the numpy code).
 
     After ``advance(t)`` the slot outputs are in ``active``, ``slot_type``, ``lane`` (1-based),
     ``y``, ``x`` (m) and ``v`` (m/s); an inactive slot is parked at x = zone_start, v = 0, lane 1.
     """
 
     def __init__(
-        self, cfg: TrafficConfig, n_slots: tuple[int, int, int], assign: bool = True
+        self,
+        cfg: TrafficConfig,
+        n_slots: tuple[int, int, int],
+        assign: bool = True,
+        compiled: bool = True,
     ) -> None:
         cfg.validate()
         self.cfg = cfg
+        self.kernel: TrafficKernel | None = None  # set once the slots and outputs exist
         self.dt = cfg.ca_dt
         self.source = CASource(cfg) if cfg.scenario == "ca" else ConvoySource(cfg)
         self.wrap = self.source.wrap
@@ -346,12 +368,45 @@ class TrafficModel:
         self.slot_type = self.slots.slot_type.copy()
         self.lane = np.ones(n, dtype=np.int64)
         self.y = np.full(n, self.lane_y[0])
-        self.x = np.full(n, cfg.zone_start)
+        self.x = np.full(n, float(cfg.zone_start))
         self.v = np.zeros(n)
         self.n_in_zone = 0
         self.t = 0.0
+        self._bind_kernel(compiled)
         if assign:
             self.advance(0.0)
+
+    def _bind_kernel(self, compiled: bool) -> None:
+        kernel = TrafficKernel(self) if compiled else None
+        self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
+        self.kernel = kernel if kernel is not None and kernel.available else None
+
+    def use_outputs(
+        self, active: np.ndarray, lane: np.ndarray, y: np.ndarray, x: np.ndarray, v: np.ndarray
+    ) -> None:
+        """Write the slot outputs into these arrays from now on (an FMU's own variables):
+        bool, int64 and float arrays of one slot each, C-contiguous; they take the values now."""
+        for name, array in zip(("active", "lane", "y", "x", "v"), (active, lane, y, x, v),
+                               strict=True):  # fmt: skip
+            current = getattr(self, name)
+            if array.shape != current.shape or array.dtype != current.dtype:
+                raise ValueError(f"{C}: output {name} must be {current.shape} {current.dtype}")
+            array[:] = current
+            setattr(self, name, array)
+        if self.kernel is not None:
+            self.kernel.bind_outputs()
+
+    def __getstate__(self) -> dict:
+        # a copy (an FMU state) binds a kernel of its own to its own arrays (__setstate__)
+        state = self.__dict__.copy()
+        state["kernel"] = None
+        state["_compiled"] = self.kernel is not None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        compiled = state.pop("_compiled")
+        self.__dict__.update(state)
+        self._bind_kernel(compiled)
 
     # ---------------------------------------------------------------------- intervals
     def _build_interval(self) -> None:
@@ -376,6 +431,8 @@ class TrafficModel:
         self.iv_lane = s_k1.lane
         self.iv_type = s_k1.vtype
         self._update_lateral(_align(s_k.vid, s_k.lane.astype(float), ids))
+        if self.kernel is not None:
+            self.kernel.bind_interval()
 
     def _update_lateral(self, lane_before: np.ndarray) -> None:
         """Carry each vehicle's lateral quintic over; start a new one where the lane changed."""
@@ -440,6 +497,19 @@ class TrafficModel:
 
     def advance(self, t: float) -> None:
         """Move the model to time t (s) and update slots and outputs."""
+        if self.kernel is not None:
+            # the nodes as in goto, then vehicles_at, the zone and the slots in one C call
+            if t < self.t - 1e-9:
+                raise ValueError(f"{C}: time {t} s is before the model time {self.t} s")
+            while t > (self.K + 1) * self.dt * (1.0 + 1e-12) + 1e-12:
+                self._next_node()
+            self.t = t
+            n_in_zone = self.kernel.step(t)
+            if n_in_zone < 0:
+                self.n_in_zone = self.kernel.struct.n_in_zone
+                raise self.slots.shortage(*self.kernel.shortage(), t)
+            self.n_in_zone = n_in_zone
+            return
         veh = self.goto(t)
         x, in_zone = veh["x"], veh["in_zone"]
         self.n_in_zone = int(in_zone.sum())

@@ -39,6 +39,18 @@ class SlotTable:
     def n(self) -> int:
         return int(self.slot_type.size)
 
+    def shortage(self, vtype: int, in_zone: int, cooling: int, t: float) -> ValueError:
+        """The error of a type ``vtype`` that has no free slot at time t (s), with ``in_zone``
+        such vehicles in the zone and ``cooling`` of its slots let go in this update."""
+        needed = in_zone + cooling  # slots let go now are free only from the next update
+        key = STRUCT_KEY[vtype]
+        return ValueError(
+            f"Traffic: needs {needed} {TYPE_LABEL[vtype]} slots at t = {t:.3f} s "
+            f"({in_zone} such vehicles in the modelled zone) but {key} = "
+            f"{self.n_slots[vtype - 1]}; build the FMU with {key} >= {needed} "
+            "(or shorten the zone)"
+        )
+
     def update(
         self, vid: np.ndarray, vtype: np.ndarray, lap: np.ndarray, in_zone: np.ndarray, t: float
     ) -> np.ndarray:
@@ -69,15 +81,9 @@ class SlotTable:
             t_i = int(vtype[i])
             free = np.flatnonzero((self.slot_type == t_i) & (self.holder < 0) & ~self.cooling)
             if free.size == 0:
-                # slots let go this update count too: they are free only from the next one
                 in_zone_t = int(np.sum(in_zone & (vtype == t_i)))
-                needed = in_zone_t + int(np.sum(self.cooling & (self.slot_type == t_i)))
-                raise ValueError(
-                    f"Traffic: needs {needed} {TYPE_LABEL[t_i]} slots at t = {t:.3f} s "
-                    f"({in_zone_t} such vehicles in the modelled zone) but {STRUCT_KEY[t_i]} = "
-                    f"{self.n_slots[t_i - 1]}; build the FMU with {STRUCT_KEY[t_i]} >= {needed} "
-                    "(or shorten the zone)"
-                )
+                cooling_t = int(np.sum(self.cooling & (self.slot_type == t_i)))
+                raise self.shortage(t_i, in_zone_t, cooling_t, t)
             k = int(free[0])
             self.holder[k] = vid[i]
             self.lap[k] = lap[i]

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import zipfile
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+
+from fmus.common.kernel import library_name
+from fmus.traffic.kernel import SOURCE
+from fmus.traffic.model import TrafficConfig, TrafficModel
 
 STRUCTURE = {"n_slots_heavy": 12, "n_slots_light": 18, "n_slots_car": 30}
 N = sum(STRUCTURE.values())
@@ -172,3 +179,43 @@ def test_bad_parameter_is_an_fmi_error_at_initialisation(traffic_fmu, capfd):
     assert "[ERROR]" in log and "Traffic: occupancy = 1.5 must be in [0, 1)" in log
     with pytest.raises(Exception, match="fmi2DoStep"):
         slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+
+
+def test_fmu_steps_with_its_kernel_as_the_numpy_model_and_restores_its_state(traffic_fmu):
+    fmu, _, _ = traffic_fmu
+    with zipfile.ZipFile(fmu) as zf:  # the kernel beside its source: no compiler needed
+        assert f"resources/fmus/traffic/{library_name(SOURCE)}" in zf.namelist()
+    params = {"occupancy": 0.3, "warmup_factor": 1.0, "seed": 6}
+    slave, vr = open_slave(traffic_fmu, "state", **params)
+    ref = TrafficModel(replace(TrafficConfig(), **params), tuple(STRUCTURE.values()),
+                       compiled=False)  # fmt: skip
+    dt = 0.02
+    try:
+        for k in range(1, 301):  # 6 s against the numpy step, every output
+            slave.doStep(currentCommunicationPoint=(k - 1) * dt, communicationStepSize=dt)
+            ref.advance((k - 1) * dt + dt)  # the FMU's time, to the last bit
+            got = read_slots(slave, vr)
+            np.testing.assert_array_equal(got["active"], ref.active)
+            np.testing.assert_array_equal(got["lane"], ref.lane)
+            for f in FIELDS:
+                np.testing.assert_allclose(got[f], getattr(ref, f), rtol=0, atol=1e-12)
+        assert ref.active.sum() > 10
+        state = slave.getFMUState()
+        first = simulate_from(slave, vr, 300, 150, dt)  # over at least one CA node
+        slave.setFMUState(state)
+        again = simulate_from(slave, vr, 300, 150, dt)
+        slave.freeFMUState(state)
+    finally:
+        slave.terminate()
+        slave.fmi2FreeInstance(slave.component)  # no dlclose: see docs/master.md
+    for f in ("active", "lane", *FIELDS):
+        np.testing.assert_array_equal(again[f], first[f])
+    assert not np.array_equal(first["x"][0], first["x"][-1])
+
+
+def simulate_from(slave, vr, k0, steps, dt):
+    rec = []
+    for k in range(k0, k0 + steps):
+        slave.doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
+        rec.append(read_slots(slave, vr))
+    return {k: np.array([r[k] for r in rec]) for k in rec[0]}
