@@ -475,7 +475,6 @@ class RoadModel:
         # a copy or pickle rebuilds its kernel on first use (ctypes pointers do not travel)
         state = self.__dict__.copy()
         state["_kernel"] = None
-        state["_compiled"] = self._compiled or self._kernel is not None
         return state
 
     def track(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
