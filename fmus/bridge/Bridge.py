@@ -166,6 +166,7 @@ class Bridge(VbiSlave):
         model = self.model
         model.use_outputs(self.w_mid, self.v_mid, self.a_mid, self.w_mid_static, self.Rz)
         model.reserve(self.loads.shape[1])
+        model.bind(self.loads, (self.x, self.y, self.w, self.dwdt, self.dwdx, self.v))
         model.reset(self.x, self.y, self.Fz, self.Fy, static=self.start_static)
         modes = model.modes
         self.f1_vertical = modes.first("vertical")

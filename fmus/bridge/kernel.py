@@ -9,6 +9,7 @@ the same arithmetic compiled (fmus/common/kernel.py says where the library comes
 from __future__ import annotations
 
 import ctypes
+import operator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -94,6 +95,8 @@ class BridgeKernel:
         self._read = self.library.function("bridge_read", [_P, ctypes.c_int, *[_P] * 6])
         self.capacity = -1
         self.bind_buffers()
+        self._bound_loads: np.ndarray | None = None
+        self._bound_reads: tuple[np.ndarray, ...] = ()
 
     def bind_outputs(self) -> None:
         """Point the struct at the model's span and support output arrays."""
@@ -114,14 +117,27 @@ class BridgeKernel:
         self._scratch += [np.zeros(6 * n), np.zeros(4 * n), np.zeros(6 * n), np.zeros(4 * n)]
         s.elem_a, s.elem_b, s.bv_a, s.bl_a, s.bv_b, s.bl_b = (a.ctypes.data for a in self._scratch)
 
+    def bind(self, loads: np.ndarray, reads: tuple[np.ndarray, ...]) -> None:
+        """Remember the addresses of an FMU's arrays, stepped and read every step (an
+        address costs a microsecond to ask numpy for): ``loads`` (4, n); ``reads`` the
+        points x, y and the outputs w, dwdt, dwdx, v."""
+        self._bound_loads, self._loads_address = loads, loads.ctypes.data
+        self._bound_reads = reads
+        self._read_args = (reads[0].size, *(a.ctypes.data for a in reads))
+
     def advance(self, loads: np.ndarray, dt: float) -> None:
         """``BridgeModel.advance_loads`` on ``loads`` (4, n <= capacity), C-contiguous."""
         n = loads.shape[1]
-        if self._advance(self._struct, n, loads.ctypes.data, n, dt):
+        address = self._loads_address if loads is self._bound_loads else loads.ctypes.data
+        if self._advance(self._struct, n, address, n, dt):
             check_finite_inputs(loads)  # nothing changed: the step did not happen
 
     def read(self, x: np.ndarray, y: np.ndarray, *out: np.ndarray) -> None:
         """``BridgeModel.read`` at points (x, y) into the arrays (w, dwdt, dwdx, v), all
         C-contiguous floats of one length."""
+        bound = self._bound_reads
+        if bound and x is bound[0] and y is bound[1] and all(map(operator.is_, out, bound[2:])):
+            self._read(self._struct, *self._read_args)
+            return
         self._read(self._struct, x.size, x.ctypes.data, y.ctypes.data,
                    *(o.ctypes.data for o in out))  # fmt: skip

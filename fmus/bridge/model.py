@@ -456,6 +456,13 @@ class BridgeModel:
             v += now[2] - modal_at(ops, op, q_static, "v")
         return w, dwdt, dwdx, v
 
+    def bind(self, loads: np.ndarray, reads: tuple[np.ndarray, ...]) -> None:
+        """Name the arrays an FMU passes to ``advance_loads`` (``loads``) and ``read_into``
+        (``reads`` = x, y, w, dwdt, dwdx, v) at every step, so the kernel keeps their
+        addresses; they must stay the same arrays."""
+        if self.kernel is not None:
+            self.kernel.bind(loads, reads)
+
     def read_into(self, x: np.ndarray, y: np.ndarray, *out: np.ndarray) -> None:
         """``read`` at points (x, y) into (w, dwdt, dwdx, v): C-contiguous floats, one size."""
         if self.kernel is not None:

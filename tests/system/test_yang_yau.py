@@ -33,24 +33,53 @@ def monolithic_max_deflection(n_modes: int = 12) -> float:
     ms, mu, ks, cs, kt, ct = (car[k] for k in ("ms", "mu", "ks", "cs", "kt", "ct"))
     f_static = (ms + mu) * G
 
-    def rhs(t, y):
-        q, qd = y[:n_modes], y[n_modes : 2 * n_modes]
-        zs, zw, vs, vw = y[2 * n_modes :]
+    size = 2 * n_modes + 4
+    iq, iqd = slice(0, n_modes), slice(n_modes, 2 * n_modes)
+    zs, zw, vs, vw = range(2 * n_modes, size)
+    # the equations are linear in the state at each instant: y' = A(t) y + b(t); the part of
+    # A that does not move with the wheel is built once
+    a_fixed = np.zeros((size, size))
+    a_fixed[iq, iqd] = np.eye(n_modes)
+    a_fixed[iqd, iq] = -np.diag(omega**2)
+    a_fixed[zs, vs], a_fixed[zw, vw] = 1.0, 1.0
+    # suspension force on the sprung mass (+ up): ks (zw - zs) + cs (vw - vs); the tyre's
+    # on the wheel (+ up, from equilibrium): kt (w - zw) + ct (wdot - vw), with the deck at
+    # the wheel w = phi q and its total rate wdot = phi qd + v dphi q
+    a_fixed[vs, [zs, zw, vs, vw]] = np.array([-ks, ks, -cs, cs]) / ms
+    a_fixed[vw, [zs, zw, vs, vw]] = np.array([ks, -ks - kt, cs, -cs - ct]) / mu
+
+    def matrices(t):
         x = SPEED * t
         phi = np.sin(n * np.pi * x / LENGTH)
         dphi = n * np.pi / LENGTH * np.cos(n * np.pi * x / LENGTH)
-        w, wdot = phi @ q, phi @ qd + SPEED * (dphi @ q)  # deck at the wheel, total rate
-        suspension = ks * (zw - zs) + cs * (vw - vs)  # on the sprung mass, + up
-        tyre = kt * (w - zw) + ct * (wdot - vw)  # on the wheel, + up (from equilibrium)
-        force_on_deck = f_static + tyre  # + down: the deck carries what the tyre pushes up
-        qdd = -(omega**2) * q - force_on_deck * phi / modal_mass
-        return np.concatenate([qd, qdd, [vs, vw, suspension / ms, (tyre - suspension) / mu]])
+        tyre_q, tyre_qd = kt * phi + ct * SPEED * dphi, ct * phi
+        a = a_fixed.copy()
+        # the deck carries f_static + tyre (+ down): qdd = -omega^2 q - (f_static + tyre) phi/M
+        a[iqd, iq] -= np.outer(phi, tyre_q) / modal_mass
+        a[iqd, iqd] = -np.outer(phi, tyre_qd) / modal_mass
+        a[iqd, zw] = kt * phi / modal_mass
+        a[iqd, vw] = ct * phi / modal_mass
+        a[vw, iq], a[vw, iqd] = tyre_q / mu, tyre_qd / mu
+        b = np.zeros(size)
+        b[iqd] = -f_static * phi / modal_mass
+        return a, b
+
+    def rhs(t, y):
+        a, b = matrices(t)
+        return a @ y + b
 
     t_end = LENGTH / SPEED
     sol = solve_ivp(
-        rhs, (0, t_end), np.zeros(2 * n_modes + 4), method="Radau", rtol=1e-9, atol=1e-12,
-        dense_output=True, max_step=1e-3,
-    )  # fmt: skip
+        rhs,
+        (0, t_end),
+        np.zeros(size),
+        method="Radau",
+        rtol=1e-6,
+        atol=1e-10,
+        dense_output=True,
+        max_step=1e-3,
+        jac=lambda t, y: matrices(t)[0],
+    )  # fmt: skip  (rtol 1e-9, atol 1e-12 move the maximum by 2e-13 of it, at 4x the time)
     t = np.linspace(0, t_end, 20001)
     mid = np.sin(n * np.pi / 2) @ sol.sol(t)[:n_modes]
     return float(np.max(-mid))
