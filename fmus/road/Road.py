@@ -15,34 +15,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from pathlib import Path
 
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
-from fmus.road.measured import MeasuredProfile, read_profile_csv
-from fmus.road.model import (
-    RoadConfig,
-    RoadModel,
-    deterioration_from_params,
-    resolve_roughness,
-    track_layout,
-)
-from fmus.road.profile import COHERENCE_MODELS
-from fmus.road.psd import PAPER_CLASSES
-
-# Defaults of the deterioration constants: the calibrated set ssp/params/road_deterioration.ssv
-# (fmus/road/calibrate_deterioration.py); tests check that the two agree.
-CALIBRATED = {"iri0": 1.0, "eta": 0.089516, "snc": 3.914518, "esal0": 1.0}
-METHOD_CODES = {1: "fft", 2: "midpoint"}
-LATERAL_CODES = {1: "interpolate", 2: "nearest"}
-
-
-def _choice(name: str, value: int, table: dict[int, str]) -> str:
-    if value not in table:
-        options = ", ".join(f"{k} = {v}" for k, v in table.items())
-        raise ValueError(f"Road: {name} = {value!r} must be one of {options}")
-    return table[value]
+from fmus.road.model import RoadModel
+from fmus.road.parameters import LANES, ROAD_PARAMETERS, declare_road_parameters, road_model
 
 
 class Road(VbiSlave):
@@ -59,36 +37,7 @@ class Road(VbiSlave):
         if n < 1 or n_lanes < 1:
             raise ValueError(f"Road: structure n_points = {n}, n_lanes = {n_lanes} must be >= 1")
 
-        p = self.add_parameter
-        p("seed", 1, "Seed of the random phases (PCG64)", type_=int)
-        p(
-            "roughness_mode",
-            1,
-            "1 deterioration model (eq. 24) at year, alpha; 2 phi_n0_given; "
-            "3 class_given, paper table (n0 = 1/(2 pi)); 4 class_given, ISO 8608 (n0 = 0.1)",
-            type_=int,
-        )
-        p("year", 1.0, "Service year t of the deterioration model (years since opening)", "a")
-        p("alpha", 0.0, "Annual growth rate of the traffic (ESAL), e.g. 0.03", "1/a")
-        p("iri0", CALIBRATED["iri0"], "Initial roughness IRI0", "m/km")
-        p("eta", CALIBRATED["eta"], "Environmental coefficient eta of eq. 24, 1/year", "1/a")
-        p("snc", CALIBRATED["snc"], "Modified structural number SNC of the pavement", "1")
-        p("esal0", CALIBRATED["esal0"], "First-year traffic, million 80 kN ESAL per year")
-        p("deterioration_form", 1, "1 eq. 24 as printed; 2 HDM-III bracket", type_=int)
-        p("phi_n0_given", 5e-6, "phi(n0) for roughness_mode 2, n0 = 1/(2 pi) cycle/m", "m3")
-        p("class_given", 1, "Road class 1..5 (A..E) for roughness_mode 3 and 4", type_=int)
-        p(
-            "phi_n0_max",
-            PAPER_CLASSES.limits[-1],
-            "Cap on phi(n0) used for the profile (default: top of class E); <= 0: no cap",
-            "m3",
-        )
-        p("w", 2.0, "Exponent w of the PSD phi(n0) (n/n0)^-w", "1")
-        p("n1", 0.011, "Lower cut-off frequency of the PSD, cycle/m", "1/m")
-        p("n2", 2.83, "Upper cut-off frequency of the PSD, cycle/m", "1/m")
-        p("x_min", -1005.0, "Start of the modelled road (approach road before x = 0)", "m")
-        p("x_max", 1355.0, "End of the modelled road (exit road after the bridge)", "m")
-        p("dx", 0.05, "Grid step of the precomputed profile", "m")
+        declare_road_parameters(self)
         self.lane_y = self.add_array(
             "lane[{}].y",
             n_lanes,
@@ -98,21 +47,7 @@ class Road(VbiSlave):
             start=0.0,
         )
         if n_lanes == 2:
-            self.lane_y[:] = (-1.875, 1.875)
-        p("track_gauge", 2.40, "Distance between the left and right wheel tracks", "m")
-        p("patch_length", 0.345, "Tyre contact length for the patch average", "m")
-        p("coherence_model", 1, "1 isotropic, 2 independent, 3 identical tracks", type_=int)
-        p("generation_method", 1, "1 FFT grid, 2 direct sum at midpoint frequencies", type_=int)
-        p("n_freq", 2000, "Number of frequencies of generation_method 2", type_=int)
-        p("lateral_mode", 1, "1 interpolate between lines in y, 2 nearest line", type_=int)
-        p(
-            "centre_lines",
-            True,
-            "Also generate a coherent profile on each lane centre (for single-track vehicles)",
-            type_=bool,
-        )
-        p("measured_csv", "", "CSV of measured elevations per track ('' for none)", type_=str)
-        p("blend_length", 5.0, "Ramp length joining a measured profile to the synthetic", "m")
+            self.lane_y[:] = LANES
 
         self.x = self.add_input_array("point[{}].x", n, "m", "Query point along the road")
         self.y = self.add_input_array("point[{}].y", n, "m", "Lateral position of query point")
@@ -147,66 +82,10 @@ class Road(VbiSlave):
         self._evaluate: Callable[[], None] | None = None
 
     # ------------------------------------------------------------------ physics set-up
-    def _measured(self, names: tuple[str, ...]) -> MeasuredProfile | None:
-        if not self.measured_csv:
-            return None
-        path = Path(self.measured_csv)
-        if not path.is_absolute() and not path.is_file() and self.resources:
-            alt = Path(self.resources) / path
-            if alt.is_file():
-                path = alt
-        if not path.is_file():
-            raise ValueError(f"Road: measured_csv = {self.measured_csv!r}: file not found")
-        return read_profile_csv(path, names)
-
     def initialize(self) -> None:
-        if self.roughness_mode in (3, 4) and not 1 <= self.class_given <= 5:
-            raise ValueError(f"Road: class_given = {self.class_given!r} must be 1..5 (A..E)")
-        deterioration = None
-        if self.roughness_mode == 1:
-            deterioration = deterioration_from_params(
-                self.iri0, self.eta, self.snc, self.esal0, self.deterioration_form
-            )
-        if not math.isfinite(self.phi_n0_max):
-            raise ValueError(f"Road: phi_n0_max = {self.phi_n0_max!r} m^3 is not finite")
-        rough = resolve_roughness(
-            self.roughness_mode,
-            year=self.year,
-            alpha=self.alpha,
-            deterioration=deterioration,
-            phi_n0=self.phi_n0_given,
-            road_class=self.class_given,
-            w=self.w,
-            phi_n0_max=self.phi_n0_max if self.phi_n0_max > 0 else math.inf,
-        )
-        coherence = _choice(
-            "coherence_model", self.coherence_model, dict(enumerate(COHERENCE_MODELS, 1))
-        )
-        method = _choice("generation_method", self.generation_method, METHOD_CODES)
-        lateral = _choice("lateral_mode", self.lateral_mode, LATERAL_CODES)
+        values = {name: getattr(self, name) for name, *_ in ROAD_PARAMETERS}
         lanes = tuple(float(v) for v in self.lane_y)
-        names, _ = track_layout(lanes, self.track_gauge, self.centre_lines)
-        config = RoadConfig(
-            phi_n0=rough.phi_n0,
-            seed=self.seed,
-            w=self.w,
-            n1=self.n1,
-            n2=self.n2,
-            x_min=self.x_min,
-            x_max=self.x_max,
-            dx=self.dx,
-            lane_y=lanes,
-            track_gauge=self.track_gauge,
-            patch_length=self.patch_length,
-            coherence=coherence,
-            method=method,
-            n_freq=self.n_freq,
-            measured=self._measured(names),
-            blend_length=self.blend_length,
-            lateral=lateral,
-            centre_lines=self.centre_lines,
-        )
-        self.model = RoadModel(config)
+        self.model, rough = road_model(values, lanes, self.resources)
         # the step's query, on the point variables' own arrays: one C call per step
         self._evaluate = self.model.bind_points(self.x, self.y, self.r, self.drdx)
         if self.model.kernel is None:

@@ -97,7 +97,7 @@ def test_the_script_recalibrates_to_the_shipped_set():
 
 
 def test_road_fmu_defaults_are_the_calibrated_set():
-    from fmus.road.Road import CALIBRATED
+    from fmus.road.parameters import CALIBRATED
 
     p = read_ssv(SSV)
     assert CALIBRATED == {k: p[k] for k in ("iri0", "eta", "snc", "esal0")}
