@@ -76,6 +76,11 @@ class QuarterCarParams:
         )
 
 
+#: the paper's light truck (table 4); ssp/params/light_truck.ssv holds the same numbers (the
+#: defaults above are its sedan, ssp/params/sedan.ssv); tests/unit/test_wheelloads_fleet.py
+LIGHT_TRUCK = QuarterCarParams(ms=4450.0, mu=420.0, ks=500_000.0, cs=20_000.0, kt=1_950_000.0)
+
+
 class QuarterCarModel:
     """Quarter car with exact piecewise-linear integration and tyre lift-off.
 

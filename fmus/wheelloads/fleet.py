@@ -1,0 +1,227 @@
+"""The traffic's vehicles on the road: each one's own dynamics and the loads its wheels put down.
+
+Owns the equivalent dynamic wheel loads of the WheelLoads FMU: one vehicle model per traffic
+slot (a heavy truck the 18-DOF ``Truck18Model``, a light truck and a car a ``QuarterCarModel``;
+fmus/vehicles), driven along the road of the case (``fmus.road.RoadModel``: the year's
+roughness, the replicate's phases) at the slot's own positions and speeds, over a rigid deck.
+So each vehicle's dynamic load follows its own speed history and the road it really drives,
+lift-off and every other nonlinearity included, and no table is scaled or blended. The bridge
+then takes the loads without feeding its motion back (the one-way coupling the EDWL method
+assumes; docs/traffic_on_bridge.md measures what that costs against the fully coupled run).
+
+A slot that becomes active puts its vehicle on the road in static equilibrium on the surface
+under its wheels (as a vehicle FMU does); an inactive slot's wheels are parked off the deck
+with zero loads. Over a communication step [t, t + h] a vehicle moves from its position at t
+to the slot's position at t + h in sub-steps of at most ``substep`` seconds, each with the road
+under its wheels at the sub-step's start held to first order (the vehicle models' input
+timing); the loads at t + h are those of the state reached, on the road there.
+
+Signs and units as in fmus/vehicles: x along the road (m), y lateral (m, + left), Fz the load
+on the deck (N, + down), Fy the lateral force on the deck (N, + y).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fmus.road.model import RoadModel
+from fmus.vehicles.contact import VehicleInputs
+from fmus.vehicles.quarter_car import LIGHT_TRUCK, QuarterCarModel, QuarterCarParams
+from fmus.vehicles.truck18_model import Truck18Model, Truck18Params
+
+#: traffic type -> the vehicle model that drives it
+MODELS = {1: "truck18", 2: "quarter_car", 3: "quarter_car"}
+
+
+@dataclass(frozen=True)
+class FleetConfig:
+    """Everything that defines a fleet (SI units).
+
+    Attributes
+    ----------
+    slot_types : tuple of int
+        The type of each traffic slot, 1 heavy, 2 light, 3 car (slots 1..N).
+    parameters : dict
+        Per type, the parameters of its model (``Truck18Params`` or ``QuarterCarParams``
+        fields); missing ones keep the defaults: the paper's truck, light truck
+        (``LIGHT_TRUCK``) and sedan (tables 3 and 4).
+    seed : int
+        The trucks' S paths: slot k's truck draws from ``seed * 100003 + k``.
+    substep : float
+        Longest integration step of a vehicle, s (> 0).
+    park_x : float
+        Where the wheels of an empty slot are put, m (off every deck).
+    """
+
+    slot_types: tuple[int, ...]
+    parameters: dict[int, dict[str, Any]] = field(default_factory=dict)
+    seed: int = 1
+    substep: float = 1e-3
+    park_x: float = -1000.0
+
+    def check(self, component: str = "WheelLoads") -> None:
+        bad = [t for t in self.slot_types if t not in MODELS]
+        if bad:
+            raise ValueError(f"{component}: slot type {bad[0]!r} is not 1, 2 or 3")
+        if not (math.isfinite(self.substep) and self.substep > 0):
+            raise ValueError(f"{component}: parameter substep = {self.substep!r} s must be > 0")
+        if not math.isfinite(self.park_x):
+            raise ValueError(f"{component}: parameter park_x = {self.park_x!r} is not finite")
+
+
+def vehicle_model(vtype: int, parameters: dict[str, Any], seed: int, component: str) -> Any:
+    """The model of a vehicle of traffic type ``vtype`` (ValueError on a bad parameter)."""
+    if MODELS[vtype] == "truck18":
+        values = {**parameters, "seed": int(seed)}
+        return Truck18Model(Truck18Params(**values), component=f"{component} heavy")
+    name = {2: "light", 3: "car"}[vtype]
+    defaults = asdict(LIGHT_TRUCK) if vtype == 2 else {}  # the car's are QuarterCarParams'
+    params = QuarterCarParams(**{**defaults, **parameters})
+    return QuarterCarModel(params, component=f"{component} {name}")
+
+
+class Fleet:
+    """The vehicles of the traffic slots on one road, and the loads of their wheels.
+
+    Parameters
+    ----------
+    config : FleetConfig
+        Slots, vehicle parameters, seeds, sub-step.
+    road : RoadModel or None
+        The road they drive; None: a smooth, level road.
+    component : str
+        Name in error messages.
+
+    Attributes
+    ----------
+    wheel_x, wheel_y, fz, fy : ndarray (n_wheels,)
+        Per wheel (slots in order, each slot's wheels contiguous): the contact point (m) and
+        the loads on the deck (N) after the last ``step`` (or ``place``).
+    fz_static : ndarray (n_wheels,)
+        The static part of Fz: the vehicle's weight on each wheel while its slot is active.
+    """
+
+    def __init__(
+        self, config: FleetConfig, road: RoadModel | None, component: str = "WheelLoads"
+    ) -> None:
+        config.check(component)
+        self.config = config
+        self.road = road
+        self.component = component
+        self.models = [
+            vehicle_model(t, config.parameters.get(t, {}), config.seed * 100003 + k + 1, component)
+            for k, t in enumerate(config.slot_types)
+        ]
+        counts = [m.n_wheels for m in self.models]
+        self.first_wheel = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+        self.n_wheels = int(sum(counts))
+        n = self.n_wheels
+        self.wheel_x = np.full(n, config.park_x)
+        self.wheel_y = np.zeros(n)
+        self.fz, self.fy, self.fz_static = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._x = np.zeros(len(self.models))  # each slot's front axle at the last step, m
+        self.lift_off_steps = 0  # wheel-steps in the air, counted while on [x_from, x_to]
+        self.wheel_steps = 0
+        self.count_on: tuple[float, float] = (0.0, math.inf)
+
+    # ------------------------------------------------------------------ the road
+    def surface(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Road elevation (m) and slope (1) at contact points; zeros on a smooth road."""
+        if self.road is None:
+            return np.zeros(len(xs)), np.zeros(len(xs))
+        return self.road.query(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float))
+
+    def _inputs(self, model: Any, x: float, v: float, y: float) -> VehicleInputs:
+        """The vehicle's inputs at front-axle position x: the road under its wheels now."""
+        inputs = VehicleInputs.flat(model.n_wheels, x, v, y)
+        inputs.road_r, inputs.road_drdx = self.surface(*model.contact_points(inputs))
+        return inputs
+
+    # ------------------------------------------------------------------ stepping
+    def place(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
+        """Put the vehicles of active slots on the road at rest in equilibrium (t = 0)."""
+        for k, model in enumerate(self.models):
+            if active[k]:
+                self._activate(k, model, float(x[k]), float(v[k]), float(y[k]))
+            self._x[k] = x[k]
+        self._write(active, x, v, y)
+
+    def _activate(self, k: int, model: Any, x: float, v: float, y: float) -> None:
+        # the wheel positions depend on the state (the truck's wheel x): place it twice
+        for _ in range(2):
+            inputs = self._inputs(model, x, v, y)
+            inputs.check(self.component)
+            model.activate(inputs)
+
+    def step(
+        self, dt: float, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray
+    ) -> None:
+        """Advance every vehicle over dt to the slots' state at the end of the step."""
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"{self.component}: step size dt = {dt!r} s must be > 0")
+        n_sub = max(1, math.ceil(dt / self.config.substep - 1e-9))
+        h = dt / n_sub
+        for k, model in enumerate(self.models):
+            xk, vk, yk = float(x[k]), float(v[k]), float(y[k])
+            if not active[k]:
+                if model.active:
+                    model.deactivate()
+            elif not model.active:
+                self._activate(k, model, xk, vk, yk)
+            else:
+                x0 = float(self._x[k])
+                for j in range(n_sub):
+                    inputs = self._inputs(model, x0 + (xk - x0) * j / n_sub, vk, yk)
+                    inputs.check(self.component)
+                    model.step(h, inputs)
+            self._x[k] = xk
+        self._write(active, x, v, y)
+
+    def _write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
+        """The wheels' contact points and loads now (the state on the road at x)."""
+        lo, hi = self.count_on
+        for k, model in enumerate(self.models):
+            w = slice(self.first_wheel[k], self.first_wheel[k] + model.n_wheels)
+            if not active[k]:
+                self.wheel_x[w], self.wheel_y[w] = self.config.park_x, 0.0
+                self.fz[w], self.fy[w], self.fz_static[w] = 0.0, 0.0, 0.0
+                continue
+            inputs = self._inputs(model, float(x[k]), float(v[k]), float(y[k]))
+            xs, ys = model.contact_points(inputs)
+            fz, fy, _ = model.contact_forces(inputs)
+            self.wheel_x[w], self.wheel_y[w] = xs, ys
+            self.fz[w], self.fy[w] = fz, fy
+            self.fz_static[w] = static_loads(model)
+            on = (xs >= lo) & (xs <= hi)
+            self.wheel_steps += int(on.sum())
+            self.lift_off_steps += int((on & (fz <= 0.0)).sum())
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> dict[str, Any]:
+        return {
+            "models": [m.get_state() for m in self.models],
+            "x": self._x.copy(),
+            "counts": (self.lift_off_steps, self.wheel_steps),
+            "outputs": [a.copy() for a in (self.wheel_x, self.wheel_y, self.fz, self.fy,
+                                           self.fz_static)],
+        }  # fmt: skip
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        for model, s in zip(self.models, state["models"], strict=True):
+            model.set_state(s)
+        self._x[:] = state["x"]
+        self.lift_off_steps, self.wheel_steps = state["counts"]
+        for a, saved in zip((self.wheel_x, self.wheel_y, self.fz, self.fy, self.fz_static),
+                            state["outputs"], strict=True):  # fmt: skip
+            a[:] = saved
+
+
+def static_loads(model: Any) -> np.ndarray:
+    """The static wheel loads of a vehicle model, N (+ down)."""
+    if isinstance(model, Truck18Model):
+        return model.static_load
+    return np.array([model.t0])
