@@ -3,9 +3,9 @@
 An FMU source is an adapter file ``fmus/<component>/<Name>.py`` (capitalised name: the FMU's
 model name, unique across fmus/). Its FMU carries, under resources/:
 
-- the adapter, as pythonfmu requires, and the physics it imports: ``fmus/common/`` and
-  ``fmus/<component>/`` (``fmus`` is a namespace package, so several FMUs, each with its own
-  copy, load in one process);
+- the adapter, as pythonfmu requires, and the physics it imports: ``fmus/common/``,
+  ``fmus/<component>/`` and every other ``fmus`` package those import (``fmus`` is a
+  namespace package, so several FMUs, each with its own copy, load in one process);
 - each C kernel of those folders compiled beside its source (fmus/common/kernel.py), so that
   the FMU runs it on a host without a compiler; without gcc here, the FMU carries none and
   its physics runs the numpy code;
@@ -62,11 +62,29 @@ def fmu_sources(fmus_dir: Path = FMUS_DIR) -> list[Path]:
     return sources
 
 
+_FMUS_IMPORT = re.compile(r"^\s*(?:from|import)\s+fmus\.(\w+)", re.MULTILINE)
+
+
+def carried_packages(component_dir: Path) -> list[Path]:
+    """The packages an FMU carries: fmus/common, its own, and every fmus package those
+    import (an FMU that drives vehicles on a road carries fmus/vehicles and fmus/road)."""
+    packages = [FMUS_DIR / "common", component_dir]
+    k = 0
+    while k < len(packages):
+        for f in sorted(packages[k].glob("*.py")):
+            for name in _FMUS_IMPORT.findall(f.read_text()):
+                package = FMUS_DIR / name
+                if package.is_dir() and package not in packages:
+                    packages.append(package)
+        k += 1
+    return packages
+
+
 def _payload_files(source_py: Path) -> list[tuple[Path, str]]:
     """(file, path inside resources/) for the adapter and the packages it carries."""
     component_dir = source_py.parent
     files = [(source_py, source_py.name)]
-    for package in (FMUS_DIR / "common", component_dir):
+    for package in carried_packages(component_dir):
         for f in sorted(package.rglob("*")):
             if f.is_file() and "__pycache__" not in f.parts and f != source_py:
                 if f.suffix in {".pyc", ".so"}:

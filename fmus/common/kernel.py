@@ -23,6 +23,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -70,10 +71,30 @@ def cache_dir() -> Path:
     return Path(root) / "kernels"
 
 
+_INCLUDE = re.compile(rb'^\s*#\s*include\s+"([^"]+)"', re.MULTILINE)
+
+
+def sources_of(source: Path) -> list[Path]:
+    """The C file and the local files it includes (``#include "..."``), recursively."""
+    found: list[Path] = []
+    pending = [Path(source).resolve()]
+    while pending:
+        path = pending.pop()
+        if path in found:
+            continue
+        found.append(path)
+        for name in _INCLUDE.findall(path.read_bytes()):
+            pending.append((path.parent / name.decode()).resolve())
+    return found
+
+
 def library_name(source: Path) -> str:
-    """``<stem>-<hash12>.so`` of a C source (the hash of its content)."""
-    digest = hashlib.sha256(Path(source).read_bytes()).hexdigest()[:12]
-    return f"{Path(source).stem}-{digest}.so"
+    """``<stem>-<hash12>.so`` of a C source: the hash of its content and of the local files
+    it includes, so that an edited source or included file never loads a stale library."""
+    digest = hashlib.sha256()
+    for path in sources_of(source):
+        digest.update(path.read_bytes())
+    return f"{Path(source).stem}-{digest.hexdigest()[:12]}.so"
 
 
 def compile_kernel(source: Path, target: Path) -> None:
