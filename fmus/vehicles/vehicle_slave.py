@@ -11,6 +11,12 @@ x + v·dt and the surface under a wheel at u + (du/dt)·dt. So the per-wheel pos
 which depend directly on the inputs (feed-through, declared in ModelStructure), are always
 consistent with the FMU's current time, whether the master sets new inputs before reading them
 (Gauss–Seidel) or not (Jacobi).
+
+After a rollback (set FMU state) the inputs a master sets before the next step are the
+previous pass's values at the *end* of that step: that is how an iterating master repeats a
+step (docs/master.md, ``--iterations``). The surface is then carried *back* over the step with
+its rates (u(t) = u(t+h) − (du/dt)·h), so that the repeated step starts from the surface at t
+and ends on the values given, instead of running a step ahead of the deck.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ _SURFACE = ["x", "v", "y", "active", "road_r", "road_drdx", "deck_w", "deck_dwdt
 class VehicleSlave(VbiSlave):
     """Base adapter of a vehicle FMU; subclasses implement ``make_model``."""
 
-    state_attributes = ("vehicle_state", "_age", "_fresh")
+    state_attributes = ("vehicle_state", "_age", "_x_step", "_ahead", "_fresh")
 
     def declare_interface(self, n_wheels: int) -> None:
         """Declare the inputs and outputs every vehicle FMU has (docs/conventions.md)."""
@@ -36,6 +42,8 @@ class VehicleSlave(VbiSlave):
         self.model: Any = None
         self._age = 0.0  # s since the inputs were last set
         self._x_step: float | None = None  # length of the first step after that set
+        self._ahead = False  # the set inputs belong to the end of the first step after it
+        self._rolled_back = False  # the FMU state was set and no step taken since
         self._fresh = False  # activated at this instant, not stepped yet
         self.add_scalar("x", "input", 0.0, "Position of the front axle along the road", "m")
         self.add_scalar("v", "input", 0.0, "Forward speed", "m/s")
@@ -90,6 +98,11 @@ class VehicleSlave(VbiSlave):
     # ------------------------------------------------------------------ input timing
     def inputs_set(self) -> None:
         self._age, self._x_step = 0.0, None
+        self._ahead = self._rolled_back
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        super()._set_fmu_state(state)
+        self._rolled_back = True  # the next inputs are a repeated step's end values
 
     def current_inputs(self) -> VehicleInputs:
         """The inputs carried forward to now (first-order hold over ``self._age`` s).
@@ -98,15 +111,18 @@ class VehicleSlave(VbiSlave):
         The position ``x`` comes from the traffic model, which a Gauss–Seidel master steps
         before the vehicle, so a freshly set ``x`` already belongs to the end of the coming
         step; it is carried forward at ``v`` only over later steps without a new value
-        (docs/master.md).
+        (docs/master.md). Inputs set after a rollback belong to the end of the coming step,
+        the surface included: during that step it is carried back from there.
         """
-        age, v = self._age, float(self.v)
+        v = float(self.v)
+        lead = self._x_step or 0.0  # the set x (and, ahead, the surface) belong this far on
+        age = self._age - lead if self._ahead else self._age
         if age == 0.0:
             return VehicleInputs(
                 float(self.x), v, float(self.y), self.road_r, self.road_drdx, self.deck_w,
                 self.deck_dwdt, self.deck_dwdx, self.deck_v,
             )  # fmt: skip
-        x_age = max(0.0, age - (self._x_step or 0.0))
+        x_age = max(0.0, self._age - lead)
         return VehicleInputs(
             float(self.x) + v * x_age, v, float(self.y),
             self.road_r + v * self.road_drdx * age, self.road_drdx,
@@ -148,6 +164,9 @@ class VehicleSlave(VbiSlave):
         self.extra_outputs(inputs)
 
     def advance(self, current_time: float, step_size: float) -> None:
+        if self._ahead and self._x_step is None:
+            self._x_step = step_size  # the step the inputs set after a rollback close
+        self._rolled_back = False
         inputs = self.current_inputs()
         self._sync_activation(inputs)
         if self.model.active:

@@ -226,6 +226,44 @@ def test_state_rollback_reproduces_a_step(fmus):
         veh.close()
 
 
+@pytest.mark.parametrize("key", ["QuarterCar", "Truck18"])
+def test_inputs_set_after_a_rollback_belong_to_the_end_of_the_step(fmus, key):
+    """An iterating master rolls a step back and sets the previous pass's values at t+h: on a
+    deck sinking at a constant rate the repeated step must reproduce the plain step, where
+    the values at t were set (the first-order hold is exact for a surface linear in time)."""
+    veh = Vehicle(fmus[key], **({"A_s_min": 0.0, "A_s_max": 0.0} if key == "Truck18" else {}))
+    rate, dt = -0.02, 1e-3  # m/s
+
+    def set_surface(t, x):
+        veh.set("x", x)  # the traffic's position at the step's end, in either pass
+        for i in range(1, veh.n + 1):
+            veh.set(f"wheel[{i}].deck_w", rate * t)
+            veh.set(f"wheel[{i}].deck_dwdt", rate)
+
+    try:
+        veh.set("v", 20.0)
+        veh.set("active", True)
+        for _ in range(30):
+            set_surface(veh.t, 20.0 * (veh.t + dt))
+            veh.step(dt)
+        state, t = veh.fmu.get_state(), veh.t
+        x_end = 20.0 * (t + dt)
+        set_surface(t, x_end)
+        veh.step(dt)
+        plain = np.concatenate([veh.wheels("Fz"), veh.wheels("x")])
+        veh.fmu.set_state(state)
+        veh.t = t
+        set_surface(t + dt, x_end)  # what an iteration gives: the values at the step's end
+        veh.step(dt)
+        repeated = np.concatenate([veh.wheels("Fz"), veh.wheels("x")])
+        np.testing.assert_allclose(repeated, plain, rtol=1e-11)
+        set_surface(t + dt, x_end)  # and a set after the step is at the FMU's time again
+        np.testing.assert_allclose(veh.wheels("Fz"), plain[: veh.n], rtol=1e-11)
+        veh.fmu.free_state(state)
+    finally:
+        veh.close()
+
+
 @pytest.mark.parametrize(
     "key, params, text",
     [("QuarterCar", {"ms": 0.0}, "parameter ms = 0.0 must be > 0"),

@@ -57,12 +57,18 @@ def monolithic_max_deflection(n_modes: int = 12) -> float:
 
 
 def cosim_max_deflection(step: float) -> float:
+    return cosim_maxima(step)[0]
+
+
+def cosim_maxima(step: float, iterations: int = 0) -> tuple[float, float, float]:
+    """(max mid-span deflection m, min and max wheel load N) of the co-simulation."""
     system = yang_yau_system(step=step).system()
     rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=step, stop=system.stop_time)).run(
-        ["bridge.span[1].w_mid"], rec
-    )
-    return float(np.max(-rec.data["bridge.span[1].w_mid"]))
+    options = MasterOptions(step=step, stop=system.stop_time, iterations=iterations,
+                            tolerance=1e-12)  # fmt: skip
+    CoSimulation(system, options).run(["bridge.span[1].w_mid", "vehicle1.wheel[1].Fz"], rec)
+    fz = rec.data["vehicle1.wheel[1].Fz"]
+    return float(np.max(-rec.data["bridge.span[1].w_mid"])), float(fz.min()), float(fz.max())
 
 
 @pytest.fixture(scope="module")
@@ -81,6 +87,25 @@ def test_cosimulation_error_against_monolithic_solve(reference):
         print(f"h = {step * 1e3:g} ms: max deflection error {errors[step]:+.3%} vs monolithic")
     assert abs(errors[1e-3]) < 5e-3 and abs(errors[5e-4]) < 5e-3
     assert abs(errors[5e-4]) <= abs(errors[4e-3])  # the coupling error shrinks with the step
+
+
+def test_iterated_steps_converge_to_a_coupling_no_worse_than_one_pass(reference):
+    """Fixed-point iteration with state rollback repeats each step from the saved states with
+    the previous pass's values at t+h: the vehicle must take those as the surface at the end
+    of the repeated step, not run a step ahead of the deck (a stiff tyre turns that lead
+    into a wheel load of several times the weight, and lift-off)."""
+    weight = (5750.0 + 1.0) * G
+    w_plain, _, fz_plain = cosim_maxima(1e-3)
+    error_plain = abs(w_plain / reference - 1)
+    results = {n: cosim_maxima(1e-3, iterations=n) for n in (1, 2)}
+    for n, (w, fz_min, fz_max) in results.items():
+        error = abs(w / reference - 1)
+        print(f"{n} iteration(s): max deflection error {error:.3%} (one pass {error_plain:.3%})"
+              f", wheel load {fz_min / 1e3:.2f}..{fz_max / 1e3:.2f} kN")  # fmt: skip
+        assert error <= error_plain
+        assert 0.98 * weight < fz_min and fz_max < 1.02 * weight  # 56.4 kN +- the dynamics
+        assert fz_max == pytest.approx(fz_plain, rel=2e-3)
+    assert results[2][0] == pytest.approx(results[1][0], rel=1e-8)  # converged in one
 
 
 def test_max_deflection_at_1ms_matches_published_benchmark():
