@@ -124,8 +124,9 @@ class _Plan:
     """How to move the values of one list of value references (cached per list).
 
     ``runs`` are (array, start, stop, first position) slices of array fields in the order of
-    the list; ``scalars`` (position, variable) the rest; ``lazy`` the groups of lazily
-    computed outputs the list touches.
+    the list, consecutive fields that lie next to each other in one buffer merged into one;
+    ``scalars`` (position, variable) the rest; ``lazy`` the groups of lazily computed outputs
+    the list touches.
     """
 
     def __init__(self, runs: list, scalars: list, lazy: tuple, n: int) -> None:
@@ -135,6 +136,29 @@ class _Plan:
         self.n = n
         # the common case: one contiguous slice of one array
         self.single = runs[0][:3] if len(runs) == 1 and not scalars and runs[0][3] == 0 else None
+        # several slices of one buffer and nothing else: one fancy-index gather or scatter
+        self.gather: tuple[np.ndarray, np.ndarray] | None = None
+        if len(runs) > 1 and not scalars and all(r[0] is runs[0][0] for r in runs):
+            index = np.concatenate([np.arange(a, b) for _, a, b, _ in runs])
+            self.gather = (runs[0][0], index)
+
+
+def _in_buffer(values: np.ndarray, flats: dict[int, np.ndarray]) -> tuple[np.ndarray, int]:
+    """(the flat 1-D view of the buffer ``values`` lies in, index of ``values[0]`` there).
+
+    A field whose storage is a row of a 2-D array (``add_array(..., storage=)``) lies in that
+    array's buffer; fields that follow each other there can be moved as one slice. ``flats``
+    keeps one view per buffer, so that runs of one buffer share the view object.
+    """
+    root = values
+    while isinstance(root.base, np.ndarray):
+        root = root.base
+    if values.ndim != 1 or values.strides[0] != values.itemsize or not root.flags.c_contiguous:
+        return values, 0
+    flat = flats.get(id(root))  # the roots stay alive while flats is in use: ids are unique
+    if flat is None:
+        flat = flats[id(root)] = root.reshape(-1)
+    return flat, (values.ctypes.data - flat.ctypes.data) // values.itemsize
 
 
 class VbiSlave(Fmi2Slave):
@@ -234,8 +258,18 @@ class VbiSlave(Fmi2Slave):
         unit: str | None = None,
         type_: type = float,
         depends_on: list[str] | None = None,
+        storage: np.ndarray | None = None,
     ) -> None:
-        """Declare a scalar input or output stored as attribute ``self.<name>``."""
+        """Declare a scalar input or output stored as attribute ``self.<name>``.
+
+        With ``storage`` (one value of the type's dtype, e.g. ``a[3:4]`` of an array a
+        compiled kernel reads or writes) the value lives there instead, and batch get/set
+        move it with the arrays it lies next to (no attribute).
+        """
+        if storage is not None:
+            self._add_field(name, [name], causality, unit, [description], start, type_,
+                            depends_on, storage)  # fmt: skip
+            return
         attr = name.replace(".", "_")
         setattr(self, attr, type_(start))
 
@@ -274,18 +308,36 @@ class VbiSlave(Fmi2Slave):
         ``storage`` (n values of the type's dtype) is used as that array when given, e.g. a
         row of a 2-D array that a compiled kernel reads in one piece.
         """
+        names = [pattern.format(i + 1) for i in range(n)]
+        texts = [f"{description} (index {i + 1})" for i in range(n)]
+        return self._add_field(pattern, names, causality, unit, texts, start, type_, depends_on,
+                               storage)  # fmt: skip
+
+    def _add_field(
+        self,
+        key: str,
+        names: list[str],
+        causality: str,
+        unit: str | None,
+        descriptions: list[str],
+        start: Any,
+        type_: type,
+        depends_on: list[str] | None,
+        storage: np.ndarray | None,
+    ) -> np.ndarray:
+        """Register the variables ``names``, backed by one numpy array (returned)."""
+        n = len(names)
         dtype = {float: float, int: np.int64, bool: bool, str: object}[type_]
         if storage is None:
             values = np.full(n, start, dtype=dtype)
         else:
             if storage.shape != (n,) or storage.dtype != dtype:
-                raise ValueError(f"{pattern}: storage must be ({n},) {np.dtype(dtype)}")
+                raise ValueError(f"{key}: storage must be ({n},) {np.dtype(dtype)}")
             values = storage
             values[:] = start
         field = _ArrayField(values, causality)
-        self._fields[pattern] = field
-        for i in range(n):
-            name = pattern.format(i + 1)
+        self._fields[key] = field
+        for i, name in enumerate(names):
 
             def getter(i: int = i) -> Any:
                 return type_(values[i])
@@ -300,7 +352,7 @@ class VbiSlave(Fmi2Slave):
                 type_,
                 start,
                 unit,
-                f"{description} (index {i + 1})",
+                descriptions[i],
                 getter,
                 setter,
                 depends_on=depends_on,
@@ -409,9 +461,23 @@ class VbiSlave(Fmi2Slave):
                     last[2], last[4] = index + 1, pos + 1  # extends the run
                 else:
                     runs.append([field.values, index, index + 1, pos, pos + 1])
-            plan = _Plan([tuple(r[:4]) for r in runs], scalars, tuple(lazy), len(vrs))
+            plan = _Plan(self._merged(runs), scalars, tuple(lazy), len(vrs))
             self._plans[vrs] = plan
         return plan
+
+    def _merged(self, runs: list[list]) -> list[tuple]:
+        """The runs (array, start, stop, pos, pos_end) as slices of the buffers they lie in,
+        a run that continues the previous one in its buffer (and in the list) joined to it."""
+        flats: dict[int, np.ndarray] = {}
+        merged: list[list] = []
+        for values, start, stop, pos, pos_end in runs:
+            flat, offset = _in_buffer(values, flats)
+            last = merged[-1] if merged else None
+            if last and last[0] is flat and last[2] == offset + start and last[4] == pos:
+                last[2], last[4] = offset + stop, pos_end
+            else:
+                merged.append([flat, offset + start, offset + stop, pos, pos_end])
+        return [tuple(r[:4]) for r in merged]
 
     def _get(self, vrs: list[int], kind: type) -> list:
         if self._inputs_dirty:
@@ -424,6 +490,9 @@ class VbiSlave(Fmi2Slave):
         if plan.single is not None:
             values, start, stop = plan.single
             return values[start:stop].tolist()
+        if plan.gather is not None:
+            values, index = plan.gather
+            return values[index].tolist()
         # one slice copy per run of an array field: a traffic step moves thousands of values
         out = np.empty(plan.n, dtype=_DTYPES[kind])
         for values, start, stop, pos in plan.runs:
@@ -439,6 +508,9 @@ class VbiSlave(Fmi2Slave):
         if plan.single is not None:
             array, start, stop = plan.single
             array[start:stop] = values
+        elif plan.gather is not None:
+            array, index = plan.gather
+            array[index] = values
         else:
             if plan.runs:
                 vals = np.asarray(values)
