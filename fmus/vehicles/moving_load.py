@@ -4,6 +4,7 @@ Owns the physics of the MovingLoad FMU, used for Frýba's moving-force benchmark
 "no interaction" reference in comparisons. Axle i is ``offset_i`` m behind the front axle
 (offset_1 is normally 0) and presses the deck with the constant load ``P_i`` N (+ down)
 while the vehicle is active; the surface inputs are accepted but do not change the loads.
+The adapter's outputs also run compiled (``moving_load_kernel.c``), the same numbers.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from fmus.vehicles.contact import VehicleInputs, check_parameters
+from fmus.vehicles.moving_load_kernel import MovingLoadKernel
 
 
 class MovingLoadModel:
@@ -24,9 +26,17 @@ class MovingLoadModel:
         Distances of the axles behind the front axle, m (>= 0 each).
     component : str
         Name used in error messages.
+    compiled : bool
+        Give the adapter the compiled outputs when they are available.
     """
 
-    def __init__(self, loads: np.ndarray, offsets: np.ndarray, component: str = "MovingLoad"):
+    def __init__(
+        self,
+        loads: np.ndarray,
+        offsets: np.ndarray,
+        component: str = "MovingLoad",
+        compiled: bool = True,
+    ) -> None:
         loads = np.asarray(loads, dtype=float)
         offsets = np.asarray(offsets, dtype=float)
         if loads.shape != offsets.shape or loads.ndim != 1 or loads.size == 0:
@@ -43,6 +53,9 @@ class MovingLoadModel:
         self.wheel_lateral = np.zeros_like(offsets)
         self.n_wheels = loads.size
         self.active = False
+        kernel = MovingLoadKernel(self) if compiled else None
+        self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
+        self.kernel = kernel if kernel is not None and kernel.available else None
 
     def activate(self, inputs: VehicleInputs) -> None:
         """On the road: the loads apply from now on."""

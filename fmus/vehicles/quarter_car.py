@@ -28,7 +28,11 @@ in u̇), so each contact mode is a linear system with a polynomial input whose e
 a matrix exponential (Van Loan's augmented matrix). This is exact for any stiffness: a
 negligible wheel mass on a very stiff tyre (the sprung-mass benchmark) is as easy as a sedan.
 A change of mode (lift-off or landing) inside a step is located by bisection on the exact
-solution and the step continues in the other mode.
+solution, to a grid of dt/2^30 (1e-9 of the step), and the step continues in the other mode.
+The maps over dt/2^j, j = 0..30, are computed once per step size (scipy ``expm``); every
+sub-interval of the bisection is a product of them, so the compiled step
+(``quarter_car_kernel.c``, bound in ``quarter_car_kernel.py``) applies the same maps in the
+same order and equals this code to round-off.
 """
 
 from __future__ import annotations
@@ -39,8 +43,11 @@ import numpy as np
 from scipy.linalg import expm
 
 from fmus.vehicles.contact import VehicleInputs, check_parameters, ramp_equilibrium
+from fmus.vehicles.quarter_car_kernel import QuarterCarKernel
 
 G = 9.81  # m/s², as the bridge and traffic components use
+LEVELS = 30  # a mode change inside a step is located to dt / 2**LEVELS
+GRID = 1 << LEVELS
 
 
 @dataclass(frozen=True)
@@ -94,14 +101,16 @@ class QuarterCarModel:
 
     n_wheels = 1
 
-    def __init__(self, params: QuarterCarParams, component: str = "QuarterCar") -> None:
+    def __init__(
+        self, params: QuarterCarParams, component: str = "QuarterCar", compiled: bool = True
+    ) -> None:
         params.check(component)
         self.p = params
         self.component = component
         self.wheel_offsets = np.zeros(1)  # m behind the front axle
         self.wheel_lateral = np.zeros(1)  # m left of the lane centre
         self.t0 = (params.ms + params.mu) * params.g  # static tyre load, N
-        self.state = np.zeros(4)
+        self.state = np.zeros(4)  # updated in place: the compiled step holds a pointer to it
         self.active = False
         ms, mu, ks, cs, kt, ct = (params.ms, params.mu, params.ks, params.cs, params.kt, params.ct)
         # Each mode: y' = A y + b_u·u + b_ud·u̇ + c (u, u̇ = surface height and its rate).
@@ -116,32 +125,53 @@ class QuarterCarModel:
         a_contact = a_free.copy()
         a_contact[3, 1] -= kt / mu
         a_contact[3, 3] -= ct / mu
-        self._modes = {
-            True: (a_contact, np.array([0, 0, 0, kt / mu]), np.array([0, 0, 0, ct / mu]), 0.0),
-            False: (a_free, np.zeros(4), np.zeros(4), -self.t0 / mu),
-        }
-        self._cache: dict[tuple[bool, float], np.ndarray] = {}
+        self._modes = (  # index 0: wheel in the air, 1: tyre on the road
+            (a_free, np.zeros(4), np.zeros(4), -self.t0 / mu),
+            (a_contact, np.array([0, 0, 0, kt / mu]), np.array([0, 0, 0, ct / mu]), 0.0),
+        )
+        self._maps: dict[float, np.ndarray] = {}
+        kernel = QuarterCarKernel(self) if compiled else None
+        self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
+        self.kernel = kernel if kernel is not None and kernel.available else None
 
     # ------------------------------------------------------------------ linear algebra
-    def _propagator(self, contact: bool, tau: float) -> np.ndarray:
-        """Exact map over ``tau`` s of the augmented state [y, u, u̇, 1] in one contact mode."""
-        key = (contact, tau)
-        phi = self._cache.get(key)
-        if phi is None:
-            a, bu, bud, c = self._modes[contact]
-            aug = np.zeros((7, 7))
-            aug[:4, :4] = a
-            aug[:4, 4] = bu
-            aug[:4, 5] = bud
-            aug[3, 6] = c
-            aug[4, 5] = 1.0  # du/dτ = u̇
-            phi = expm(aug * tau)[:4]
-            if len(self._cache) < 64:  # step sizes repeat; bisection sub-steps do not
-                self._cache[key] = phi
-        return phi
+    def maps(self, dt: float) -> np.ndarray:
+        """Exact maps of the augmented state [y, u, u̇, 1] over dt/2^j s, j = 0..LEVELS.
 
-    def _advance(self, y: np.ndarray, u: float, udot: float, contact: bool, tau: float):
-        return self._propagator(contact, tau) @ np.array([*y, u, udot, 1.0])
+        Shape (2, LEVELS + 1, 4, 7): ``maps[mode, j] @ [y, u, u̇, 1]`` is the state dt/2^j s
+        later in mode 0 (wheel in the air) or 1 (tyre on the road), C-contiguous.
+        """
+        maps = self._maps.get(dt)
+        if maps is None:
+            maps = np.empty((2, LEVELS + 1, 4, 7))
+            for mode, (a, bu, bud, c) in enumerate(self._modes):
+                aug = np.zeros((7, 7))
+                aug[:4, :4] = a
+                aug[:4, 4] = bu
+                aug[:4, 5] = bud
+                aug[3, 6] = c
+                aug[4, 5] = 1.0  # du/dτ = u̇
+                for j in range(LEVELS + 1):
+                    maps[mode, j] = expm(aug * (dt / (1 << j)))[:4]
+            if len(self._maps) >= 8:  # a master keeps its step; a few sizes at most
+                self._maps.clear()
+            self._maps[dt] = maps
+        return maps
+
+    def _advance(
+        self, maps: np.ndarray, y: np.ndarray, u0: float, udot: float, mode: int,
+        start: int, count: int, unit: float,
+    ) -> np.ndarray:  # fmt: skip
+        """The state ``count`` grid units of ``unit`` s after grid instant ``start``, in one
+        mode: the maps of the binary digits of ``count``, largest first."""
+        if count == GRID:
+            return maps[mode, 0] @ np.array([*y, u0, udot, 1.0])
+        for j in range(1, LEVELS + 1):
+            size = GRID >> j
+            if count & size:
+                y = maps[mode, j] @ np.array([*y, u0 + udot * (start * unit), udot, 1.0])
+                start += size
+        return y
 
     def _tyre(self, y: np.ndarray, u: float, udot: float) -> tuple[float, float]:
         """(compression of the tyre, m; candidate force T0 + spring + damper, N)."""
@@ -172,46 +202,53 @@ class QuarterCarModel:
 
     def activate(self, inputs: VehicleInputs) -> None:
         """Put the vehicle on the road at rest on its quasi-static path (no start-up transient)."""
-        self.state = self.static_state(inputs)
+        self.state[:] = self.static_state(inputs)
         self.active = True
 
     def deactivate(self) -> None:
         """Take the vehicle off the road: zero loads, state at rest in static equilibrium."""
-        self.state = np.zeros(4)
+        self.state[:] = 0.0
         self.active = False
 
     def step(self, dt: float, inputs: VehicleInputs) -> None:
         """Advance by ``dt`` s with the inputs held to first order over the step."""
         if not self.active:
             return
+        if self.kernel is not None:
+            self.kernel.step_inputs(inputs, dt)
+            return
         u0, udot, _ = inputs.surface()
-        u0, udot = float(u0[0]), float(udot[0])
-        y = self.state
-        elapsed = 0.0
-        contact = self._in_contact(y, u0, udot)
+        self.state[:] = self.integrate(self.state, float(u0[0]), float(udot[0]), dt)
+
+    def integrate(self, y: np.ndarray, u0: float, udot: float, dt: float) -> np.ndarray:
+        """The state ``dt`` s after ``y`` on the surface u0 + u̇·τ (m, m/s), exactly.
+
+        The step runs in the mode it starts in; if the mode at its end differs, the last
+        grid instant (dt/2^30) still in that mode is found by bisection, the mode changes one
+        grid unit later and the rest of the step runs in the other mode (at most 8 changes:
+        after that, chatter, the step finishes in the mode it is in).
+        """
+        maps = self.maps(dt)
+        unit = dt / GRID
+        done = 0  # grid units of the step integrated so far
+        mode = int(self._in_contact(y, u0, udot))
         for switches in range(9):
-            remaining = dt - elapsed
-            u_here = u0 + udot * elapsed
-            y_end = self._advance(y, u_here, udot, contact, remaining)
-            # After 8 mode changes in one step (chatter) finish the step in the current mode.
-            if switches == 8 or self._in_contact(y_end, u0 + udot * dt, udot) == contact:
-                y = y_end
-                break
-            # A mode change inside: bisect for the first instant the mode is wrong.
-            lo, hi = 0.0, remaining
-            for _ in range(40):
-                mid = 0.5 * (lo + hi)
-                y_mid = self._advance(y, u_here, udot, contact, mid)
-                if self._in_contact(y_mid, u_here + udot * mid, udot) == contact:
-                    lo = mid
-                else:
-                    hi = mid
-                if hi - lo < 1e-9 * dt:
-                    break
-            y = self._advance(y, u_here, udot, contact, hi)
-            elapsed += hi
-            contact = not contact
-        self.state = y
+            y_end = self._advance(maps, y, u0, udot, mode, done, GRID - done, unit)
+            if switches == 8 or int(self._in_contact(y_end, u0 + udot * dt, udot)) == mode:
+                return y_end
+            # the largest grid instant before the end still in this mode, binary digit by
+            # binary digit from the state at ``done``
+            for j in range(1, LEVELS + 1):
+                size = GRID >> j
+                if done + size < GRID:
+                    u, u_next = u0 + udot * (done * unit), u0 + udot * ((done + size) * unit)
+                    trial = maps[mode, j] @ np.array([*y, u, udot, 1.0])
+                    if int(self._in_contact(trial, u_next, udot)) == mode:
+                        y, done = trial, done + size
+            y = maps[mode, LEVELS] @ np.array([*y, u0 + udot * (done * unit), udot, 1.0])
+            done += 1
+            mode = 1 - mode
+        return y
 
     def contact_forces(self, inputs: VehicleInputs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Fz, Fy, Fx), N, that the wheel puts on the deck now (Fz + down; zero if inactive)."""
@@ -260,8 +297,8 @@ class QuarterCarModel:
         return {"state": self.state.copy(), "active": self.active}
 
     def set_state(self, state: dict) -> None:
-        """Restore what ``get_state`` returned."""
-        self.state = np.array(state["state"], dtype=float)
+        """Restore what ``get_state`` returned (in place: the compiled step keeps a pointer)."""
+        self.state[:] = state["state"]
         self.active = bool(state["active"])
 
     def params_dict(self) -> dict[str, float]:

@@ -6,6 +6,10 @@ with lift-off (eq. 1–2), Gim & Nikravesh lateral and longitudinal tyre forces 
 random "S"-shaped path (eq. 5). The derivation, the departures from the printed equations and
 the sources of the parameters the paper omits are in docs/vehicles.md. No FMI here.
 
+The default integrator (ETD2, ``step``) also runs compiled (``truck18_kernel.c``, bound in
+``truck18_kernel.py``) on the same state array, equal to this code to round-off; this code
+is the definition. The propagators (scipy expm) and the S path's draws stay here.
+
 Coordinates and signs
 ---------------------
 x forward, y left, z up; small rotations about +x (roll φ, left side up), +y (pitch θ, nose
@@ -25,6 +29,7 @@ from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from fmus.vehicles.contact import VehicleInputs, check_parameters, ramp_equilibrium
+from fmus.vehicles.truck18_kernel import STATE_SIZE, Truck18Kernel
 from fmus.vehicles.tyre import (
     lateral_force,
     longitudinal_force,
@@ -157,12 +162,25 @@ class Truck18Model:
         Name used in error messages.
     method : {"etd2", "rk4"}
         Exponential integrator (default) or classical Runge–Kutta, for cross-checks.
+    compiled : bool
+        Step (ETD2) with the compiled kernel when it is available (else the numpy code).
+
+    Notes
+    -----
+    The evolving state lives in one array, updated in place (the kernel holds a pointer):
+    ``q``, ``qd`` (18 each), the deck's lateral displacement of the last step and its rate
+    (4 each), whether that displacement is known, and the S path (amplitude, wavelength,
+    phase).
     """
 
     n_wheels = 4
 
     def __init__(
-        self, params: Truck18Params, component: str = "Truck18", method: str = "etd2"
+        self,
+        params: Truck18Params,
+        component: str = "Truck18",
+        method: str = "etd2",
+        compiled: bool = True,
     ) -> None:
         params.check(component)
         if method not in ("etd2", "rk4"):
@@ -178,17 +196,55 @@ class Truck18Model:
         self.track = _per_wheel(p.s1, p.s2)
         self._build_matrices()
         self._build_tyres()
+        # q, qd, deck_v of the last step, its rate, known (0/1), S path: the C t18_state
+        self._state = np.zeros(STATE_SIZE)
+        self._q, self._qd = self._state[0:N_DOF], self._state[N_DOF : 2 * N_DOF]
+        self._deck_v_prev, self._deck_vdot = self._state[36:40], self._state[40:44]
         self._rng = np.random.default_rng(int(p.seed))
         self._draw_s_path()
-        self.q = np.zeros(N_DOF)
-        self.qd = np.zeros(N_DOF)
         self.active = False
-        self._deck_v_prev: np.ndarray | None = None
-        self._deck_vdot = np.zeros(4)
         self._substep_cache: dict[tuple[float, float], int] = {}
         self._expm_cache: dict[tuple[float, float], tuple[np.ndarray, ...]] = {}
         self.last_acceleration = np.zeros(N_DOF)
         self.last_contact = np.zeros(4)
+        kernel = Truck18Kernel(self) if compiled and method == "etd2" else None
+        reason = "compiled=False" if compiled is False else f"method={method!r}"
+        self.kernel_reason = reason if kernel is None else kernel.reason
+        self.kernel = kernel if kernel is not None and kernel.available else None
+
+    # ------------------------------------------------------------------ state views
+    @property
+    def q(self) -> np.ndarray:
+        """Generalised displacements, m and rad (a view of the state: assign in place)."""
+        return self._q
+
+    @q.setter
+    def q(self, value: np.ndarray) -> None:
+        self._q[:] = value
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Generalised velocities, m/s and rad/s (a view of the state)."""
+        return self._qd
+
+    @qd.setter
+    def qd(self, value: np.ndarray) -> None:
+        self._qd[:] = value
+
+    @property
+    def s_amplitude(self) -> float:
+        """Amplitude of this vehicle's S path, m."""
+        return float(self._state[45])
+
+    @property
+    def s_wavelength(self) -> float:
+        """Wavelength of this vehicle's S path, m."""
+        return float(self._state[46])
+
+    @property
+    def s_phase(self) -> float:
+        """Phase of this vehicle's S path, rad."""
+        return float(self._state[47])
 
     # ------------------------------------------------------------------ assembly
     def _build_matrices(self) -> None:
@@ -285,9 +341,9 @@ class Truck18Model:
         is reused by the traffic draws a new path for each vehicle, from one seeded stream.
         """
         p = self.p
-        self.s_amplitude = float(self._rng.uniform(p.A_s_min, p.A_s_max))
-        self.s_wavelength = float(self._rng.uniform(p.l_s_min, p.l_s_max))
-        self.s_phase = float(self._rng.uniform(0.0, 2.0 * np.pi))
+        self._state[45] = self._rng.uniform(p.A_s_min, p.A_s_max)
+        self._state[46] = self._rng.uniform(p.l_s_min, p.l_s_max)
+        self._state[47] = self._rng.uniform(0.0, 2.0 * np.pi)
 
     # ------------------------------------------------------------------ forces
     def s_path(self, x: np.ndarray, v: float) -> tuple[np.ndarray, np.ndarray]:
@@ -439,15 +495,17 @@ class Truck18Model:
             block[:n, n : 2 * n] = np.eye(n)
             block[n : 2 * n, 2 * n :] = np.eye(n)
             e = expm(block * h)
-            hit = (a, e[:n, :n], e[:n, n : 2 * n], e[:n, 2 * n :])
+            # contiguous copies: the kernel reads them as plain row-major arrays
+            hit = (a, *(np.ascontiguousarray(e[:n, k * n : (k + 1) * n]) for k in range(3)))
             self._expm_cache[key] = hit
         return hit
 
     # ------------------------------------------------------------------ life cycle
     def activate(self, inputs: VehicleInputs) -> None:
         """Start at static equilibrium on the surface under the wheels, moving with it."""
-        self._deck_v_prev = inputs.deck_v.astype(float).copy()
-        self._deck_vdot = np.zeros(4)
+        self._deck_v_prev[:] = inputs.deck_v
+        self._state[44] = 1.0  # the deck's lateral displacement is known from here on
+        self._deck_vdot[:] = 0.0
         m, c, k = self.linear_matrices(inputs.v)
         ctx = self._context(inputs)
         zero = np.zeros(N_DOF)
@@ -455,16 +513,13 @@ class Truck18Model:
         # the generalised load grows as the wheels run along the surface: dF/dt, one-sided
         h = 1e-4
         fdot = (self._forces(zero, zero, ctx, h)[0] - f0) / h
-        self.q, self.qd = ramp_equilibrium(k, c, f0, fdot)
+        self.q[:], self.qd[:] = ramp_equilibrium(k, c, f0, fdot)
         self.active = True
 
     def deactivate(self) -> None:
         """Off the road: zero loads, state at rest in static equilibrium."""
-        self.q = np.zeros(N_DOF)
-        self.qd = np.zeros(N_DOF)
+        self._state[:45] = 0.0  # q, qd, the deck's lateral motion: unknown until activated
         self.active = False
-        self._deck_v_prev = None
-        self._deck_vdot = np.zeros(4)
         self._draw_s_path()
 
     def step(self, dt: float, inputs: VehicleInputs) -> None:
@@ -482,6 +537,9 @@ class Truck18Model:
         """
         if not self.active:
             return
+        if self.kernel is not None:
+            self.kernel.step_inputs(inputs, dt)
+            return
         ctx = self._context(inputs)
         n = self.substeps(dt, inputs.v)
         h = dt / n
@@ -497,12 +555,13 @@ class Truck18Model:
                 n1 = self._derivative(mid, ctx, tau + h) - a @ mid
                 y = mid + phi2 @ (n1 - n0) / h
                 tau += h
-            self.q, self.qd = y[:N_DOF].copy(), y[N_DOF:].copy()
+            self.q[:], self.qd[:] = y[:N_DOF], y[N_DOF:]
         # deck lateral velocity for the next step, by backward difference of the inputs
         dv = inputs.deck_v.astype(float)
-        if self._deck_v_prev is not None:
-            self._deck_vdot = (dv - self._deck_v_prev) / dt
-        self._deck_v_prev = dv.copy()
+        if self._state[44]:
+            self._deck_vdot[:] = (dv - self._deck_v_prev) / dt
+        self._deck_v_prev[:] = dv
+        self._state[44] = 1.0
 
     def _derivative(self, y: np.ndarray, ctx: tuple, tau: float) -> np.ndarray:
         q, qd = y[:N_DOF], y[N_DOF:]
@@ -524,7 +583,7 @@ class Truck18Model:
             q = q + h / 6.0 * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4)
             qd = qd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             tau += h
-        self.q, self.qd = q, qd
+        self.q[:], self.qd[:] = q, qd
 
     def contact_forces(self, inputs: VehicleInputs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Fz, Fy, Fx), N, the wheels put on the deck now (Fz + down); zeros if inactive."""
@@ -550,22 +609,13 @@ class Truck18Model:
     def get_state(self) -> dict:
         """Everything that evolves, for FMU get/set state."""
         return {
-            "q": self.q.copy(),
-            "qd": self.qd.copy(),
+            "state": self._state.copy(),  # q, qd, deck motion, S path
             "active": self.active,
-            "deck_v_prev": None if self._deck_v_prev is None else self._deck_v_prev.copy(),
-            "deck_vdot": self._deck_vdot.copy(),
             "rng": self._rng.bit_generator.state,
-            "s_path": (self.s_amplitude, self.s_wavelength, self.s_phase),
         }
 
     def set_state(self, state: dict) -> None:
-        """Restore what ``get_state`` returned."""
-        self.q = np.array(state["q"], dtype=float)
-        self.qd = np.array(state["qd"], dtype=float)
+        """Restore what ``get_state`` returned (in place: the kernel keeps its pointer)."""
+        self._state[:] = state["state"]
         self.active = bool(state["active"])
-        prev = state["deck_v_prev"]
-        self._deck_v_prev = None if prev is None else np.array(prev, dtype=float)
-        self._deck_vdot = np.array(state["deck_vdot"], dtype=float)
         self._rng.bit_generator.state = state["rng"]
-        self.s_amplitude, self.s_wavelength, self.s_phase = state["s_path"]

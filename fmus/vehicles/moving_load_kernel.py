@@ -1,0 +1,51 @@
+"""The compiled outputs of ``MovingLoadModel``: ctypes binding of moving_load_kernel.c.
+
+``MovingLoadKernel(model)`` points the C parameter struct at the model's loads and offsets;
+``bind`` gives the adapter one call struct over its own input and output arrays
+(fmus/vehicles/kernel_call.py). The numpy methods of moving_load.py stay the definition.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fmus.common import kernel as compiled
+from fmus.vehicles.kernel_call import BoundCall, address
+
+if TYPE_CHECKING:  # the model imports this module
+    from fmus.vehicles.moving_load import MovingLoadModel
+
+SOURCE = Path(__file__).with_name("moving_load_kernel.c")
+_P = ctypes.c_void_p
+
+
+class _Params(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("loads", _P), ("offsets", _P)]
+
+
+class MovingLoadKernel:
+    """The compiled outputs of one model; ``available`` False (and ``reason``) without."""
+
+    def __init__(self, model: MovingLoadModel) -> None:
+        self.library = compiled.load(SOURCE)
+        self.available = self.library.available
+        self.reason = self.library.reason
+        if not self.available:
+            return
+        self._keep = [np.ascontiguousarray(model.loads), np.ascontiguousarray(model.wheel_offsets)]
+        self.params = _Params(model.n_wheels, *(address(a) for a in self._keep))
+        self.n = model.n_wheels
+
+    def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> BoundCall:
+        """A call struct over an adapter's ``inputs`` (3 + 6 n) and ``outputs`` (5 n + 1)."""
+        if inputs.shape != (3 + 6 * self.n,) or outputs.shape != (5 * self.n + 1,):
+            n_in, n_out = 3 + 6 * self.n, 5 * self.n + 1
+            raise ValueError(f"MovingLoad kernel: {n_in} inputs and {n_out} outputs")
+        return BoundCall(
+            self.library, "ml", [self, inputs, outputs], params=ctypes.addressof(self.params),
+            maps=None, state=None, inputs=address(inputs), outputs=address(outputs),
+        )  # fmt: skip

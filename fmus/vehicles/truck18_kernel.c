@@ -1,0 +1,321 @@
+/* The 18-DOF truck's step of fmus/vehicles/truck18_model.py, compiled: the same arithmetic
+ * as Truck18Model.step with method "etd2" (Cox & Matthews' ETD2RK over n sub-steps, the
+ * linear part exact through the propagators e^{Ah}, h phi1(Ah), h^2 phi2(Ah)), its force
+ * evaluation _forces (radial patch force with pointwise lift-off, tyre.radial_patch_force;
+ * Gim lateral and longitudinal forces, tyre.lateral_force / longitudinal_force; suspension)
+ * and the adapter's outputs (fmus/vehicles/Truck18.py). The numpy code is the definition and
+ * the tests' reference (tests/unit/test_vehicle_kernels.py: equal to round-off, lift-off and
+ * friction saturation included).
+ *
+ * Per-vehicle functions on a parameter struct and a state struct, no globals and no static
+ * state, so that a kernel stepping many vehicles of a traffic stream can #include this file
+ * and call them vehicle by vehicle:
+ *
+ *   t18_inputs_ok(in)                                    1 if finite and v >= 0
+ *   t18_step(p, prop, s, in, age, x_age)                 one step of prop->dt s; 1 on a bad input
+ *   t18_forces(p, s, in, age, x_age, active, out)        contact points, loads, body outputs
+ *
+ * What stays in Python: the propagators (scipy expm of the model linearised at the speed's
+ * 5 % grid point, Truck18Model._propagators) and the number of sub-steps, passed in t18_prop
+ * (vehicles with the same parameters, step and speed grid point share one); the S path's
+ * random draws, in the state (one path per vehicle); activation (static equilibrium).
+ * `age` is how long ago the surface inputs were valid (s; negative: they belong to a later
+ * instant, after a rollback), `x_age` the same for x; the inputs are carried over it to first
+ * order, as VehicleSlave.current_inputs does. Units SI; DOF order and signs as in
+ * truck18_model.py (q: x, y, z, roll, pitch, yaw, x_a1..4, y_a1..4, z_a1..4).
+ */
+#include <math.h>
+
+#define T18_N 18
+#define T18_2N 36
+#define T18_PI 3.141592653589793 /* numpy.pi */
+
+typedef struct {
+    int n_patch;              /* points over the patch length */
+    const double *xi;         /* n_patch: point positions from the patch centre, m */
+    const double *weight;     /* n_patch: cell lengths, m */
+    const double *cos_theta;  /* n_patch */
+    const double *profile;    /* (4, n_patch): static compression profile, m */
+    double weight_sum;        /* sum of weight, m (as numpy sums it) */
+    double k_len[4], c_len[4];     /* radial stiffness N/m^2 and damping N s/m^2 per length */
+    double static_load[4];         /* N */
+    double k_ty, c_ty;             /* lateral tyre spring N/m and damper N s/m */
+    double c_alpha[4], c_gamma[4]; /* cornering and camber stiffness, N/rad */
+    double c_slip[4];              /* longitudinal slip stiffness, N */
+    double mu_x, mu_y;             /* friction coefficients */
+    double alpha_max, gamma_max;   /* slip and camber angle limits, rad */
+    double track[4];               /* track width of each wheel's axle, m */
+    double offsets[4];             /* wheel behind the front axle, m */
+    double lateral[4];             /* wheel left of the lane centre, m */
+    double v_min;                  /* slips are computed as at v_min below it, m/s */
+    const double *k_susp, *c_susp; /* 18 x 18 suspension stiffness and damping */
+    const double *mass_inv;        /* 18 x 18 */
+    const double *susp_map;        /* 4 x 18: vertical suspension extensions of q */
+} t18_params;
+
+typedef struct {
+    double dt, h; /* communication step and sub-step (dt / n), s */
+    int n;        /* sub-steps */
+    const double *a, *phi0, *phi1, *phi2; /* 36 x 36: A, e^{Ah}, h phi1(Ah), h^2 phi2(Ah) */
+} t18_prop;
+
+typedef struct {
+    double q[T18_N], qd[T18_N];
+    double deck_v_prev[4]; /* the deck's lateral displacement at the last step, m */
+    double deck_vdot[4];   /* its rate by backward difference, m/s */
+    double has_prev;       /* 1 when deck_v_prev is known (since activation) */
+    double s_amplitude, s_wavelength, s_phase; /* the vehicle's S path (m, m, rad) */
+} t18_state;
+
+typedef struct {
+    double x, v, y; /* front axle position (m), speed (m/s), lane centre (m) */
+    double road_r[4], road_drdx[4];
+    double deck_w[4], deck_dwdt[4], deck_dwdx[4], deck_v[4];
+} t18_inputs;
+
+typedef struct {
+    double x[4], y[4];            /* contact points, m */
+    double fz[4], fy[4], fx[4];   /* loads on the deck, N (fz + down) */
+    double body_z, body_y, body_roll, body_pitch, body_yaw; /* q[2], q[1], q[3..5] */
+    double body_az, body_ay;      /* body accelerations, m/s^2 */
+    double s_amplitude, s_wavelength, s_phase;
+    double susp_ext[4];           /* vertical suspension extensions, m */
+    double contact[4];            /* fraction of each patch in contact */
+} t18_outputs;
+
+/* Truck18Model._context: the inputs of one step, held to first order in tau */
+typedef struct {
+    double u0[4], udot[4], slope[4], yg0[4], ygdot[4], ybdot[4], inv_v;
+} t18_ctx;
+
+int t18_inputs_ok(const t18_inputs *in)
+{
+    const double *a = &in->x;
+    for (int i = 0; i < 27; i++)
+        if (!isfinite(a[i])) return 0;
+    return in->v >= 0.0;
+}
+
+static double t18_sign(double x) { return (x > 0.0) - (x < 0.0); }
+static double t18_clip(double x, double lo, double hi)
+{
+    x = x > lo ? x : lo; /* np.minimum(np.maximum(x, lo), hi) */
+    return x < hi ? x : hi;
+}
+
+/* out = m (rows x cols, row-major, columns from col0) @ x */
+static void t18_matvec(const double *m, int rows, int cols, int stride, int col0,
+                       const double *x, double *out)
+{
+    for (int i = 0; i < rows; i++) {
+        const double *r = m + (long)i * stride + col0;
+        double s = 0.0;
+        for (int k = 0; k < cols; k++) s += r[k] * x[k];
+        out[i] = s;
+    }
+}
+
+/* Truck18Model.s_path: lateral offset (m) and its rate (m/s) at road position x */
+static void t18_s_path(const t18_state *s, double x, double v, double *y, double *ydot)
+{
+    double k = 2.0 * T18_PI / s->s_wavelength;
+    double arg = k * x + s->s_phase;
+    *y = s->s_amplitude * sin(arg);
+    *ydot = s->s_amplitude * k * v * cos(arg);
+}
+
+static void t18_context(const t18_params *p, const t18_state *s, const t18_inputs *in,
+                        double age, double x_age, t18_ctx *c)
+{
+    double v = in->v, x = in->x + v * x_age;
+    for (int i = 0; i < 4; i++) {
+        double r = in->road_r[i] + v * in->road_drdx[i] * age;
+        double w = in->deck_w[i] + (in->deck_dwdt[i] + v * in->deck_dwdx[i]) * age;
+        double slope = in->road_drdx[i] + in->deck_dwdx[i];
+        double yp, ypd;
+        t18_s_path(s, x - p->offsets[i], v, &yp, &ypd);
+        c->u0[i] = r + w;
+        c->udot[i] = v * slope + in->deck_dwdt[i];
+        c->slope[i] = slope;
+        c->yg0[i] = in->deck_v[i] + yp;
+        c->ygdot[i] = s->deck_vdot[i] + ypd;
+        c->ybdot[i] = s->deck_vdot[i];
+    }
+    c->inv_v = 1.0 / (v > p->v_min ? v : p->v_min);
+}
+
+/* tyre.gim_force */
+static double t18_gim(double stiffness, double slip, double capacity)
+{
+    double cs = stiffness * slip;
+    double ln = t18_clip(1.0 - cs / (3.0 * (capacity > 1e-300 ? capacity : 1e-300)), 0.0, 1.0);
+    double ln2 = ln * ln;
+    return cs * ln2 + capacity * (1.0 - 3.0 * ln2 + 2.0 * ln2 * ln);
+}
+
+/* Truck18Model._forces at tau: the generalised force f (18) and the tyre forces on the
+ * ground fz, fy, fx with the patch contact fractions (4 each) */
+static void t18_eval(const t18_params *p, const double *q, const double *qd, const t18_ctx *c,
+                     double tau, double *f, double *fz, double *fy, double *fx,
+                     double *contact)
+{
+    const int left[4] = {0, 0, 2, 2}, right[4] = {1, 1, 3, 3};
+    const int n = p->n_patch;
+    double u[4], rel[4];
+    for (int i = 0; i < 4; i++) {
+        u[i] = c->u0[i] + c->udot[i] * tau;
+        rel[i] = q[14 + i] - u[i];
+    }
+    for (int i = 0; i < 4; i++) {
+        /* tyre.radial_patch_force */
+        double compression = u[i] - q[14 + i], rate = c->udot[i] - qd[14 + i];
+        double force = 0.0, touching = 0.0;
+        const double *profile = p->profile + (long)i * n;
+        for (int j = 0; j < n; j++) {
+            double vertical = profile[j] + compression + c->slope[i] * p->xi[j];
+            double radial = vertical / p->cos_theta[j];
+            double radial_rate = rate / p->cos_theta[j];
+            double density = (p->k_len[i] * radial + p->c_len[i] * radial_rate) * p->cos_theta[j];
+            if (radial > 0.0) {
+                force += (density > 0.0 ? density : 0.0) * p->weight[j];
+                touching += p->weight[j];
+            }
+        }
+        fz[i] = force;
+        contact[i] = touching / p->weight_sum;
+    }
+    for (int i = 0; i < 4; i++) {
+        /* the lateral tyre spring (eq. 4d) and the Gim slip and camber forces */
+        double stretch = q[10 + i] - (c->yg0[i] + c->ygdot[i] * tau);
+        double spring = -contact[i] * (p->k_ty * stretch + p->c_ty * (qd[10 + i] - c->ygdot[i]));
+        double alpha = atan((qd[10 + i] - c->ybdot[i]) * c->inv_v) - q[5];
+        double camber = (rel[left[i]] - rel[right[i]]) / p->track[i];
+        double a = t18_clip(alpha, -p->alpha_max, p->alpha_max);
+        double g = t18_clip(camber, -p->gamma_max, p->gamma_max);
+        double capacity = p->mu_y * fz[i];
+        double f_gamma = p->c_gamma[i] * fabs(sin(g));
+        f_gamma = f_gamma < capacity ? f_gamma : capacity;
+        double f_alpha = t18_gim(p->c_alpha[i], fabs(tan(a)), capacity - f_gamma);
+        fy[i] = spring + -(t18_sign(a) * f_alpha + t18_sign(g) * f_gamma);
+        double slip = qd[6 + i] * c->inv_v;
+        fx[i] = -t18_sign(slip) * t18_gim(p->c_slip[i], fabs(slip), p->mu_x * fz[i]);
+    }
+    double kq[T18_N], cqd[T18_N];
+    t18_matvec(p->k_susp, T18_N, T18_N, T18_N, 0, q, kq);
+    t18_matvec(p->c_susp, T18_N, T18_N, T18_N, 0, qd, cqd);
+    for (int i = 0; i < T18_N; i++) f[i] = -kq[i] - cqd[i];
+    for (int i = 0; i < 4; i++) {
+        f[14 + i] += fz[i] - p->static_load[i];
+        f[10 + i] += fy[i];
+        f[6 + i] += fx[i];
+    }
+}
+
+/* the lower half of N(y, tau) = y' - A y (the upper half, q' - q', is exactly zero) */
+static void t18_remainder(const t18_params *p, const t18_prop *prop, const double *y,
+                          const t18_ctx *c, double tau, double *out)
+{
+    double f[T18_N], fz[4], fy[4], fx[4], contact[4], acc[T18_N], ay[T18_N];
+    t18_eval(p, y, y + T18_N, c, tau, f, fz, fy, fx, contact);
+    t18_matvec(p->mass_inv, T18_N, T18_N, T18_N, 0, f, acc);
+    t18_matvec(prop->a + T18_N * T18_2N, T18_N, T18_2N, T18_2N, 0, y, ay);
+    for (int i = 0; i < T18_N; i++) out[i] = acc[i] - ay[i];
+}
+
+int t18_step(const t18_params *p, const t18_prop *prop, t18_state *s, const t18_inputs *in,
+             double age, double x_age)
+{
+    if (!t18_inputs_ok(in)) return 1; /* nothing changed */
+    t18_ctx c;
+    t18_context(p, s, in, age, x_age, &c);
+    const double h = prop->h;
+    double y[T18_2N], mid[T18_2N], n0[T18_N], n1[T18_N], tmp[T18_2N];
+    for (int i = 0; i < T18_N; i++) {
+        y[i] = s->q[i];
+        y[T18_N + i] = s->qd[i];
+    }
+    double tau = 0.0;
+    for (int k = 0; k < prop->n; k++) {
+        /* a = e^{Ah} y + h phi1 N(y, 0);  y+ = a + h phi2 (N(a, h) - N(y, 0)) / h */
+        t18_remainder(p, prop, y, &c, tau, n0);
+        t18_matvec(prop->phi0, T18_2N, T18_2N, T18_2N, 0, y, mid);
+        t18_matvec(prop->phi1, T18_2N, T18_N, T18_2N, T18_N, n0, tmp);
+        for (int i = 0; i < T18_2N; i++) mid[i] += tmp[i];
+        t18_remainder(p, prop, mid, &c, tau + h, n1);
+        for (int i = 0; i < T18_N; i++) n1[i] -= n0[i];
+        t18_matvec(prop->phi2, T18_2N, T18_N, T18_2N, T18_N, n1, tmp);
+        for (int i = 0; i < T18_2N; i++) y[i] = mid[i] + tmp[i] / h;
+        tau += h;
+    }
+    for (int i = 0; i < T18_N; i++) {
+        s->q[i] = y[i];
+        s->qd[i] = y[T18_N + i];
+    }
+    /* the deck's lateral velocity for the next step, by backward difference */
+    for (int i = 0; i < 4; i++) {
+        if (s->has_prev) s->deck_vdot[i] = (in->deck_v[i] - s->deck_v_prev[i]) / prop->dt;
+        s->deck_v_prev[i] = in->deck_v[i];
+    }
+    s->has_prev = 1.0;
+    return 0;
+}
+
+int t18_forces(const t18_params *p, const t18_state *s, const t18_inputs *in, double age,
+               double x_age, int active, t18_outputs *out)
+{
+    if (active && !t18_inputs_ok(in)) return 1;
+    double v = in->v, x = in->x + v * x_age;
+    for (int i = 0; i < 4; i++) {
+        double xw = x - p->offsets[i], yp, ypd;
+        t18_s_path(s, xw, v, &yp, &ypd);
+        out->x[i] = xw + s->q[6 + i];
+        out->y[i] = in->y + p->lateral[i] + yp;
+    }
+    double acc[T18_N] = {0.0};
+    if (active) {
+        t18_ctx c;
+        double f[T18_N], fy[4], fx[4];
+        t18_context(p, s, in, age, x_age, &c);
+        t18_eval(p, s->q, s->qd, &c, 0.0, f, out->fz, fy, fx, out->contact);
+        t18_matvec(p->mass_inv, T18_N, T18_N, T18_N, 0, f, acc);
+        for (int i = 0; i < 4; i++) {
+            out->fy[i] = -fy[i];
+            out->fx[i] = -fx[i];
+        }
+    } else {
+        for (int i = 0; i < 4; i++) out->fz[i] = out->fy[i] = out->fx[i] = out->contact[i] = 0.0;
+    }
+    out->body_z = s->q[2];
+    out->body_y = s->q[1];
+    out->body_roll = s->q[3];
+    out->body_pitch = s->q[4];
+    out->body_yaw = s->q[5];
+    out->body_az = acc[2];
+    out->body_ay = acc[1];
+    out->s_amplitude = s->s_amplitude;
+    out->s_wavelength = s->s_wavelength;
+    out->s_phase = s->s_phase;
+    t18_matvec(p->susp_map, 4, T18_N, T18_N, 0, s->q, out->susp_ext);
+    return 0;
+}
+
+/* One adapter's bound vehicle: what Truck18.py passes in a single pointer per call. */
+typedef struct {
+    const t18_params *params;
+    const t18_prop *prop;
+    t18_state *state;
+    const t18_inputs *inputs;
+    t18_outputs *outputs;
+    double age, x_age;
+    int active;
+} t18_call;
+
+int t18_call_step(const t18_call *c)
+{
+    return t18_step(c->params, c->prop, c->state, c->inputs, c->age, c->x_age);
+}
+
+int t18_call_forces(const t18_call *c)
+{
+    return t18_forces(c->params, c->state, c->inputs, c->age, c->x_age, c->active, c->outputs);
+}

@@ -1,0 +1,132 @@
+"""The compiled ETD2 step of ``Truck18Model``: ctypes binding of truck18_kernel.c.
+
+``Truck18Kernel(model)`` points the C structs at the model's matrices, tyre tables and state
+array (updated in place), and at the propagators of the step size and speed in use
+(``use``: ``Truck18Model.substeps`` and ``_propagators``, scipy expm, cached there).
+``step_inputs`` runs ``Truck18Model.step`` on a ``VehicleInputs`` through C (the model's
+public path); ``bind`` gives the adapter one call struct over its own input and output arrays
+(fmus/vehicles/kernel_call.py). The numpy methods of truck18_model.py stay the definition.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fmus.common import kernel as compiled
+from fmus.vehicles.kernel_call import BoundCall, address
+from fmus.vehicles.quarter_car_kernel import pack_inputs
+
+if TYPE_CHECKING:  # the model imports this module
+    from fmus.vehicles.contact import VehicleInputs
+    from fmus.vehicles.truck18_model import Truck18Model
+
+SOURCE = Path(__file__).with_name("truck18_kernel.c")
+_P = ctypes.c_void_p
+_D = ctypes.c_double
+_D4 = ctypes.c_double * 4
+#: t18_state: q (18), qd (18), deck_v_prev (4), deck_vdot (4), has_prev, S path (3)
+STATE_SIZE = 48
+#: t18_inputs: x, v, y, then road_r, road_drdx, deck_w, deck_dwdt, deck_dwdx, deck_v (4 each)
+N_INPUTS = 27
+#: t18_outputs: wheel x, y, Fz, Fy, Fx (4 each), body_z, body_y, body_roll, body_pitch,
+#: body_yaw, body_az, body_ay, s_amplitude, s_wavelength, s_phase, susp_ext (4), contact (4)
+N_OUTPUTS = 38
+
+
+class _Params(ctypes.Structure):
+    _fields_ = [
+        ("n_patch", ctypes.c_int),
+        *((name, _P) for name in ("xi", "weight", "cos_theta", "profile")),
+        ("weight_sum", _D),
+        ("k_len", _D4), ("c_len", _D4), ("static_load", _D4),
+        ("k_ty", _D), ("c_ty", _D),
+        ("c_alpha", _D4), ("c_gamma", _D4), ("c_slip", _D4),
+        *((name, _D) for name in ("mu_x", "mu_y", "alpha_max", "gamma_max")),
+        ("track", _D4), ("offsets", _D4), ("lateral", _D4),
+        ("v_min", _D),
+        *((name, _P) for name in ("k_susp", "c_susp", "mass_inv", "susp_map")),
+    ]  # fmt: skip
+
+
+class _Prop(ctypes.Structure):
+    _fields_ = [("dt", _D), ("h", _D), ("n", ctypes.c_int),
+                *((name, _P) for name in ("a", "phi0", "phi1", "phi2"))]  # fmt: skip
+
+
+class Truck18Kernel:
+    """The compiled ETD2 ``step`` of one model; ``available`` False (and ``reason``) without."""
+
+    def __init__(self, model: Truck18Model) -> None:
+        self.library = compiled.load(SOURCE)
+        self.available = self.library.available
+        self.reason = self.library.reason
+        if not self.available:
+            return
+        self.model = model
+        p = model.p
+        self._keep: list[np.ndarray] = []  # arrays the structs point at
+
+        def own(a: np.ndarray) -> int:
+            arr = np.ascontiguousarray(a, dtype=float)
+            self._keep.append(arr)
+            return arr.ctypes.data
+
+        s = self.params = _Params()
+        s.n_patch = len(model.xi)
+        s.xi, s.weight, s.cos_theta = own(model.xi), own(model.weight), own(model.cos_theta)
+        s.profile = own(model.static_profile)
+        s.weight_sum = float(model.weight.sum())  # the sum numpy forms in radial_patch_force
+        s.k_len[:], s.c_len[:], s.static_load[:] = model.k_len, model.c_len, model.static_load
+        s.k_ty, s.c_ty = p.k_ty, p.c_ty
+        s.c_alpha[:], s.c_gamma[:], s.c_slip[:] = model.c_alpha, model.c_gamma, model.c_slip
+        s.mu_x, s.mu_y, s.alpha_max, s.gamma_max = p.mu_x, p.mu_y, p.alpha_max, p.gamma_max
+        s.track[:], s.offsets[:], s.lateral[:] = model.track, model.wheel_offsets, model.b
+        s.v_min = p.v_min
+        s.k_susp, s.c_susp = own(model.k_susp), own(model.c_susp)
+        s.mass_inv, s.susp_map = own(model.mass_inv), own(model.spring_map[:4])
+        self.prop = _Prop()
+        self.dt = self.v = -1.0  # what the propagators are for (none yet)
+        self._props: tuple[np.ndarray, ...] = ()
+        self._scratch = np.zeros(N_INPUTS)
+        self._state = address(model._state)
+        self._step = self.library.function("t18_step", [_P, _P, _P, _P, _D, _D], ctypes.c_int)
+
+    def use(self, dt: float, v: float) -> None:
+        """Point the propagators at those of the step ``dt`` s at speed ``v`` m/s."""
+        if dt == self.dt and v == self.v:
+            return
+        m = self.model
+        n = m.substeps(dt, v)
+        h = dt / n
+        self._props = m._propagators(h, v)
+        p = self.prop
+        p.dt, p.h, p.n = dt, h, n
+        p.a, p.phi0, p.phi1, p.phi2 = (address(a) for a in self._props)
+        self.dt, self.v = dt, v
+
+    def step_inputs(self, inputs: VehicleInputs, dt: float) -> None:
+        """``Truck18Model.step(dt, inputs)`` (ETD2) in C."""
+        self.use(dt, float(inputs.v))
+        scratch = pack_inputs(inputs, self._scratch)
+        if self._step(ctypes.byref(self.params), ctypes.byref(self.prop), self._state,
+                      scratch.ctypes.data, 0.0, 0.0):  # fmt: skip
+            # a non-finite input: what the numpy step gives (the adapters check before)
+            kernel, self.model.kernel = self.model.kernel, None
+            try:
+                self.model.step(dt, inputs)
+            finally:
+                self.model.kernel = kernel
+
+    def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> BoundCall:
+        """A call struct over an adapter's ``inputs`` (N_INPUTS) and ``outputs`` (N_OUTPUTS)."""
+        if inputs.shape != (N_INPUTS,) or outputs.shape != (N_OUTPUTS,):
+            raise ValueError(f"Truck18 kernel: {N_INPUTS} inputs and {N_OUTPUTS} outputs")
+        return BoundCall(
+            self.library, "t18", [self, inputs, outputs],
+            params=ctypes.addressof(self.params), maps=ctypes.addressof(self.prop),
+            state=self._state, inputs=address(inputs), outputs=address(outputs),
+        )  # fmt: skip
