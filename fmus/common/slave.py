@@ -438,7 +438,10 @@ class VbiSlave(Fmi2Slave):
     def _refresh(self) -> None:
         if self._inputs_dirty and self._error is None:
             self._inputs_dirty = False
-            self._guard(self.update_outputs)
+            try:  # _guard, inline: this runs before every read after a step or a set
+                self.update_outputs()
+            except Exception as exc:  # noqa: BLE001 - nothing may cross into pythonfmu's C code
+                self._failed(exc)
 
     # ----------------------------------------------------------------- fast batch get/set
     def _plan(self, vrs: tuple[int, ...]) -> _Plan:
