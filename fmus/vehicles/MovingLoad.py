@@ -34,15 +34,16 @@ class MovingLoad(VehicleSlave):
                 f"axle[{i}].offset", DEFAULT_SPACING * (i - 1),
                 f"Distance of axle {i} behind the front axle", "m",
             )  # fmt: skip
-        self.declare_interface(n)
+        self.declare_interface(n, n_extra=1)  # the outputs of moving_load_kernel.c
         self.add_scalar(
-            "total_load", "output", 0.0, "Sum of the loads on the deck", "N", depends_on=["active"]
-        )
+            "total_load", "output", 0.0, "Sum of the loads on the deck", "N",
+            depends_on=["active"], storage=self.output_storage(),
+        )  # fmt: skip
 
     def make_model(self) -> MovingLoadModel:
         loads = np.array([getattr(self, f"axle[{i}]_P") for i in range(1, self.n_axles + 1)])
         offsets = np.array([getattr(self, f"axle[{i}]_offset") for i in range(1, self.n_axles + 1)])
-        return MovingLoadModel(loads, offsets, component="MovingLoad")
+        return MovingLoadModel(loads, offsets, component="MovingLoad", compiled=self.compiled())
 
     def extra_outputs(self, inputs: object) -> None:
-        self.total_load = float(self.fz.sum())
+        self._out[-1] = self.fz.sum()

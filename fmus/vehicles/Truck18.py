@@ -76,7 +76,8 @@ class Truck18(VehicleSlave):
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)
         self.declare_parameters(PARAMETERS)
-        self.declare_interface(4)
+        self.declare_interface(4, n_extra=18)  # the t18_outputs of truck18_kernel.c
+        self.extra = self._out[20:30]  # body_z ... s_phase, in the order declared here
         for name, unit, text in (
             ("body_z", "m", "Body vertical displacement from static, + up"),
             ("body_y", "m", "Body lateral displacement, + left"),
@@ -89,13 +90,15 @@ class Truck18(VehicleSlave):
             ("s_wavelength", "m", "Wavelength of the drawn S path"),
             ("s_phase", "rad", "Phase of the drawn S path"),
         ):
-            self.add_scalar(name, "output", 0.0, text, unit)
+            self.add_scalar(name, "output", 0.0, text, unit, storage=self.output_storage())
         self.susp_ext = self.add_output_array(
-            "wheel[{}].susp_ext", 4, "m", "Vertical suspension extension from static"
-        )
+            "wheel[{}].susp_ext", 4, "m", "Vertical suspension extension from static",
+            storage=self.output_storage(4),
+        )  # fmt: skip
         self.contact = self.add_output_array(
             "wheel[{}].contact", 4, "1", "Fraction of the patch in contact (0: lifted off)",
             depends_on=["road_r", "road_drdx", "deck_w", "deck_dwdx", "x", "v", "active"],
+            storage=self.output_storage(4),
         )  # fmt: skip
 
     def make_model(self) -> Truck18Model:
@@ -103,17 +106,14 @@ class Truck18(VehicleSlave):
         for name in Truck18Params.names():
             value = getattr(self, name)
             values[name] = int(value) if name in ("seed", "n_patch") else float(value)
-        return Truck18Model(Truck18Params(**values), component="Truck18")
+        return Truck18Model(Truck18Params(**values), component="Truck18", compiled=self.compiled())
 
     def extra_outputs(self, inputs: VehicleInputs) -> None:
         m = self.model
         q = m.q
-        self.body_y, self.body_z = float(q[1]), float(q[2])
-        self.body_roll, self.body_pitch, self.body_yaw = (float(a) for a in q[3:6])
-        self.susp_ext[:] = m.suspension_extension()
-        self.s_amplitude, self.s_wavelength = m.s_amplitude, m.s_wavelength
-        self.s_phase = m.s_phase
         # contact_forces, called just before, left the accelerations and contact fractions
         acc = m.last_acceleration
-        self.body_ay, self.body_az = float(acc[1]), float(acc[2])
+        self.extra[:] = (q[2], q[1], q[3], q[4], q[5], acc[2], acc[1],
+                         m.s_amplitude, m.s_wavelength, m.s_phase)  # fmt: skip
+        self.susp_ext[:] = m.suspension_extension()
         self.contact[:] = m.last_contact

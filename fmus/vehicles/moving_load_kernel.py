@@ -39,11 +39,15 @@ class MovingLoadKernel:
         self._keep = [np.ascontiguousarray(model.loads), np.ascontiguousarray(model.wheel_offsets)]
         self.params = _Params(model.n_wheels, *(address(a) for a in self._keep))
         self.n = model.n_wheels
+        self.n_inputs, self.n_outputs = 3 + 6 * self.n, 5 * self.n + 1
+
+    def use(self, dt: float, v: float) -> None:
+        """Nothing depends on the step or the speed."""
 
     def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> BoundCall:
         """A call struct over an adapter's ``inputs`` (3 + 6 n) and ``outputs`` (5 n + 1)."""
-        if inputs.shape != (3 + 6 * self.n,) or outputs.shape != (5 * self.n + 1,):
-            n_in, n_out = 3 + 6 * self.n, 5 * self.n + 1
+        if inputs.shape != (self.n_inputs,) or outputs.shape != (self.n_outputs,):
+            n_in, n_out = self.n_inputs, self.n_outputs
             raise ValueError(f"MovingLoad kernel: {n_in} inputs and {n_out} outputs")
         return BoundCall(
             self.library, "ml", [self, inputs, outputs], params=ctypes.addressof(self.params),

@@ -61,6 +61,7 @@ class QuarterCarKernel:
         if not self.available:
             return
         self.model = model
+        self.n_inputs, self.n_outputs = N_INPUTS, N_OUTPUTS
         p = model.p
         self.params = _Params(p.ms, p.mu, p.ks, p.cs, p.kt, p.ct, model.t0)
         self.maps = _Maps(0.0, None)
@@ -70,8 +71,9 @@ class QuarterCarKernel:
         self._state = address(model.state)
         self._step = self.library.function("qc_step", [_P, _P, _P, _P, _D], ctypes.c_int)
 
-    def use_step(self, dt: float) -> None:
-        """Point the maps at those of the step ``dt`` s (computed once per step size)."""
+    def use(self, dt: float, v: float = 0.0) -> None:
+        """Point the maps at those of the step ``dt`` s (computed once per step size); the
+        quarter car's maps do not depend on the speed ``v``."""
         if dt != self.dt:
             self._maps_array = self.model.maps(dt)
             self.maps.maps = address(self._maps_array)
@@ -79,7 +81,7 @@ class QuarterCarKernel:
 
     def step_inputs(self, inputs: VehicleInputs, dt: float) -> None:
         """``QuarterCarModel.step(dt, inputs)`` in C."""
-        self.use_step(dt)
+        self.use(dt)
         scratch = pack_inputs(inputs, self._scratch)
         if self._step(ctypes.byref(self.params), ctypes.byref(self.maps), self._state,
                       scratch.ctypes.data, 0.0):  # fmt: skip

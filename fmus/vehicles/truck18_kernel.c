@@ -30,6 +30,15 @@
 #define T18_2N 36
 #define T18_PI 3.141592653589793 /* numpy.pi */
 
+/* a sparse matrix by rows (CSR): its nonzeros in increasing column order, so that a product
+ * adds the same terms in the same order as the dense one (which only adds exact zeros) */
+typedef struct {
+    int rows;
+    const int *ptr;    /* rows + 1: row i's nonzeros are ptr[i] .. ptr[i + 1] - 1 */
+    const int *col;    /* their columns */
+    const double *val; /* their values */
+} t18_csr;
+
 typedef struct {
     int n_patch;              /* points over the patch length */
     const double *xi;         /* n_patch: point positions from the patch centre, m */
@@ -48,15 +57,16 @@ typedef struct {
     double offsets[4];             /* wheel behind the front axle, m */
     double lateral[4];             /* wheel left of the lane centre, m */
     double v_min;                  /* slips are computed as at v_min below it, m/s */
-    const double *k_susp, *c_susp; /* 18 x 18 suspension stiffness and damping */
-    const double *mass_inv;        /* 18 x 18 */
-    const double *susp_map;        /* 4 x 18: vertical suspension extensions of q */
+    t18_csr k_susp, c_susp;        /* 18 x 18 suspension stiffness and damping */
+    t18_csr mass_inv;              /* 18 x 18 */
+    t18_csr susp_map;              /* 4 x 18: vertical suspension extensions of q */
 } t18_params;
 
 typedef struct {
     double dt, h; /* communication step and sub-step (dt / n), s */
     int n;        /* sub-steps */
-    const double *a, *phi0, *phi1, *phi2; /* 36 x 36: A, e^{Ah}, h phi1(Ah), h^2 phi2(Ah) */
+    t18_csr a_low;                 /* the lower half (18 x 36) of A */
+    const double *phi0, *phi1, *phi2; /* 36 x 36: e^{Ah}, h phi1(Ah), h^2 phi2(Ah) */
 } t18_prop;
 
 typedef struct {
@@ -103,14 +113,41 @@ static double t18_clip(double x, double lo, double hi)
     return x < hi ? x : hi;
 }
 
-/* out = m (rows x cols, row-major, columns from col0) @ x */
+/* out = m (rows x cols of a row-major matrix of row length stride, from column col0) @ x,
+ * four rows at a time: four independent sums in flight, each in the dense order */
 static void t18_matvec(const double *m, int rows, int cols, int stride, int col0,
                        const double *x, double *out)
 {
-    for (int i = 0; i < rows; i++) {
+    int i = 0;
+    for (; i + 4 <= rows; i += 4) {
+        const double *r0 = m + (long)i * stride + col0, *r1 = r0 + stride, *r2 = r1 + stride,
+                     *r3 = r2 + stride;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int k = 0; k < cols; k++) {
+            s0 += r0[k] * x[k];
+            s1 += r1[k] * x[k];
+            s2 += r2[k] * x[k];
+            s3 += r3[k] * x[k];
+        }
+        out[i] = s0;
+        out[i + 1] = s1;
+        out[i + 2] = s2;
+        out[i + 3] = s3;
+    }
+    for (; i < rows; i++) {
         const double *r = m + (long)i * stride + col0;
         double s = 0.0;
         for (int k = 0; k < cols; k++) s += r[k] * x[k];
+        out[i] = s;
+    }
+}
+
+/* out = m @ x for a CSR matrix */
+static void t18_csr_mv(const t18_csr *m, const double *x, double *out)
+{
+    for (int i = 0; i < m->rows; i++) {
+        double s = 0.0;
+        for (int k = m->ptr[i]; k < m->ptr[i + 1]; k++) s += m->val[k] * x[m->col[k]];
         out[i] = s;
     }
 }
@@ -201,8 +238,8 @@ static void t18_eval(const t18_params *p, const double *q, const double *qd, con
         fx[i] = -t18_sign(slip) * t18_gim(p->c_slip[i], fabs(slip), p->mu_x * fz[i]);
     }
     double kq[T18_N], cqd[T18_N];
-    t18_matvec(p->k_susp, T18_N, T18_N, T18_N, 0, q, kq);
-    t18_matvec(p->c_susp, T18_N, T18_N, T18_N, 0, qd, cqd);
+    t18_csr_mv(&p->k_susp, q, kq);
+    t18_csr_mv(&p->c_susp, qd, cqd);
     for (int i = 0; i < T18_N; i++) f[i] = -kq[i] - cqd[i];
     for (int i = 0; i < 4; i++) {
         f[14 + i] += fz[i] - p->static_load[i];
@@ -217,8 +254,8 @@ static void t18_remainder(const t18_params *p, const t18_prop *prop, const doubl
 {
     double f[T18_N], fz[4], fy[4], fx[4], contact[4], acc[T18_N], ay[T18_N];
     t18_eval(p, y, y + T18_N, c, tau, f, fz, fy, fx, contact);
-    t18_matvec(p->mass_inv, T18_N, T18_N, T18_N, 0, f, acc);
-    t18_matvec(prop->a + T18_N * T18_2N, T18_N, T18_2N, T18_2N, 0, y, ay);
+    t18_csr_mv(&p->mass_inv, f, acc);
+    t18_csr_mv(&prop->a_low, y, ay);
     for (int i = 0; i < T18_N; i++) out[i] = acc[i] - ay[i];
 }
 
@@ -277,7 +314,7 @@ int t18_forces(const t18_params *p, const t18_state *s, const t18_inputs *in, do
         double f[T18_N], fy[4], fx[4];
         t18_context(p, s, in, age, x_age, &c);
         t18_eval(p, s->q, s->qd, &c, 0.0, f, out->fz, fy, fx, out->contact);
-        t18_matvec(p->mass_inv, T18_N, T18_N, T18_N, 0, f, acc);
+        t18_csr_mv(&p->mass_inv, f, acc);
         for (int i = 0; i < 4; i++) {
             out->fy[i] = -fy[i];
             out->fx[i] = -fx[i];
@@ -295,7 +332,7 @@ int t18_forces(const t18_params *p, const t18_state *s, const t18_inputs *in, do
     out->s_amplitude = s->s_amplitude;
     out->s_wavelength = s->s_wavelength;
     out->s_phase = s->s_phase;
-    t18_matvec(p->susp_map, 4, T18_N, T18_N, 0, s->q, out->susp_ext);
+    t18_csr_mv(&p->susp_map, s->q, out->susp_ext);
     return 0;
 }
 

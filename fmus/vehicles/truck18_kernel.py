@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # the model imports this module
     from fmus.vehicles.truck18_model import Truck18Model
 
 SOURCE = Path(__file__).with_name("truck18_kernel.c")
+N_DOF = 18
 _P = ctypes.c_void_p
 _D = ctypes.c_double
 _D4 = ctypes.c_double * 4
@@ -35,6 +36,23 @@ N_INPUTS = 27
 #: t18_outputs: wheel x, y, Fz, Fy, Fx (4 each), body_z, body_y, body_roll, body_pitch,
 #: body_yaw, body_az, body_ay, s_amplitude, s_wavelength, s_phase, susp_ext (4), contact (4)
 N_OUTPUTS = 38
+
+
+class _Csr(ctypes.Structure):
+    """``t18_csr``: a sparse matrix by rows, nonzeros in increasing column order."""
+
+    _fields_ = [("rows", ctypes.c_int), ("ptr", _P), ("col", _P), ("val", _P)]
+
+
+def _csr(matrix: np.ndarray, keep: list) -> _Csr:
+    """The nonzeros of ``matrix`` by rows (a product then adds the dense product's terms
+    in the dense order, less the exact zeros); ``keep`` holds the arrays."""
+    rows, cols = np.nonzero(matrix)  # row-major order: columns increase within a row
+    ptr = np.searchsorted(rows, np.arange(matrix.shape[0] + 1)).astype(np.intc)
+    col = cols.astype(np.intc)
+    val = np.ascontiguousarray(matrix[rows, cols], dtype=float)
+    keep += [ptr, col, val]
+    return _Csr(matrix.shape[0], ptr.ctypes.data, col.ctypes.data, val.ctypes.data)
 
 
 class _Params(ctypes.Structure):
@@ -48,13 +66,13 @@ class _Params(ctypes.Structure):
         *((name, _D) for name in ("mu_x", "mu_y", "alpha_max", "gamma_max")),
         ("track", _D4), ("offsets", _D4), ("lateral", _D4),
         ("v_min", _D),
-        *((name, _P) for name in ("k_susp", "c_susp", "mass_inv", "susp_map")),
+        *((name, _Csr) for name in ("k_susp", "c_susp", "mass_inv", "susp_map")),
     ]  # fmt: skip
 
 
 class _Prop(ctypes.Structure):
-    _fields_ = [("dt", _D), ("h", _D), ("n", ctypes.c_int),
-                *((name, _P) for name in ("a", "phi0", "phi1", "phi2"))]  # fmt: skip
+    _fields_ = [("dt", _D), ("h", _D), ("n", ctypes.c_int), ("a_low", _Csr),
+                *((name, _P) for name in ("phi0", "phi1", "phi2"))]  # fmt: skip
 
 
 class Truck18Kernel:
@@ -67,6 +85,7 @@ class Truck18Kernel:
         if not self.available:
             return
         self.model = model
+        self.n_inputs, self.n_outputs = N_INPUTS, N_OUTPUTS
         p = model.p
         self._keep: list[np.ndarray] = []  # arrays the structs point at
 
@@ -86,11 +105,12 @@ class Truck18Kernel:
         s.mu_x, s.mu_y, s.alpha_max, s.gamma_max = p.mu_x, p.mu_y, p.alpha_max, p.gamma_max
         s.track[:], s.offsets[:], s.lateral[:] = model.track, model.wheel_offsets, model.b
         s.v_min = p.v_min
-        s.k_susp, s.c_susp = own(model.k_susp), own(model.c_susp)
-        s.mass_inv, s.susp_map = own(model.mass_inv), own(model.spring_map[:4])
+        s.k_susp, s.c_susp = _csr(model.k_susp, self._keep), _csr(model.c_susp, self._keep)
+        s.mass_inv = _csr(model.mass_inv, self._keep)
+        s.susp_map = _csr(model.spring_map[:4], self._keep)
         self.prop = _Prop()
         self.dt = self.v = -1.0  # what the propagators are for (none yet)
-        self._props: tuple[np.ndarray, ...] = ()
+        self._props: dict[int, tuple[_Csr, list]] = {}  # the lower half of A in CSR, by id
         self._scratch = np.zeros(N_INPUTS)
         self._state = address(model._state)
         self._step = self.library.function("t18_step", [_P, _P, _P, _P, _D, _D], ctypes.c_int)
@@ -102,10 +122,14 @@ class Truck18Kernel:
         m = self.model
         n = m.substeps(dt, v)
         h = dt / n
-        self._props = m._propagators(h, v)
+        a, phi0, phi1, phi2 = m._propagators(h, v)  # cached there, alive with the model
+        low = self._props.get(id(a))
+        if low is None or low[1][0] is not a:
+            keep: list = [a]
+            low = self._props[id(a)] = (_csr(a[N_DOF:], keep), keep)
         p = self.prop
-        p.dt, p.h, p.n = dt, h, n
-        p.a, p.phi0, p.phi1, p.phi2 = (address(a) for a in self._props)
+        p.dt, p.h, p.n, p.a_low = dt, h, n, low[0]
+        p.phi0, p.phi1, p.phi2 = address(phi0), address(phi1), address(phi2)
         self.dt, self.v = dt, v
 
     def step_inputs(self, inputs: VehicleInputs, dt: float) -> None:

@@ -3,7 +3,8 @@
 Owns the vehicle interface of docs/conventions.md (inputs x, v, y, active and per wheel
 road_r, road_drdx, deck_w, deck_dwdt, deck_dwdx, deck_v; outputs per wheel x, y, Fz, Fy, Fx),
 activation and deactivation, and the timing of the inputs. An adapter derives from it, builds
-its physics in ``make_model`` and adds its own outputs in ``extra_outputs``.
+its physics in ``make_model``, declares its own outputs with ``output_storage`` and writes
+them in ``extra_outputs`` (the numpy path).
 
 Timing: the inputs are taken as values at the instant they were set, and held to first order
 until they are set again: after a step of dt without new inputs, the vehicle is at
@@ -17,6 +18,12 @@ previous pass's values at the *end* of that step: that is how an iterating maste
 step (docs/master.md, ``--iterations``). The surface is then carried *back* over the step with
 its rates (u(t) = u(t+h) − (du/dt)·h), so that the repeated step starts from the surface at t
 and ends on the values given, instead of running a step ahead of the deck.
+
+Two paths, the same numbers: with the model's compiled kernel (``model.kernel``), the inputs
+live in one array laid out as the kernel's input struct, the outputs in another, and a step
+or an output refresh is one C call on them (``kernel_call.BoundCall``); without it (no
+compiler, ``VBI_KERNELS=0``, or ``"compiled": false`` in resources/structure.json), the numpy
+models run on ``VehicleInputs`` built by ``current_inputs``.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
 from fmus.vehicles.contact import VehicleInputs
@@ -36,46 +44,79 @@ class VehicleSlave(VbiSlave):
 
     state_attributes = ("vehicle_state", "_age", "_x_step", "_ahead", "_fresh")
 
-    def declare_interface(self, n_wheels: int) -> None:
-        """Declare the inputs and outputs every vehicle FMU has (docs/conventions.md)."""
-        self.n_wheels = n_wheels
+    def declare_interface(self, n_wheels: int, n_extra: int = 0) -> None:
+        """Declare the inputs and outputs every vehicle FMU has (docs/conventions.md).
+
+        ``n_extra`` values of the output array follow the wheel outputs, for the adapter's
+        own outputs (``output_storage``), in the order of the kernel's output struct.
+        """
+        self.n_wheels = n = n_wheels
         self.model: Any = None
+        self._call: Any = None  # the kernel's bound call, or None: the numpy path
         self._age = 0.0  # s since the inputs were last set
         self._x_step: float | None = None  # length of the first step after that set
         self._ahead = False  # the set inputs belong to the end of the first step after it
         self._rolled_back = False  # the FMU state was set and no step taken since
         self._fresh = False  # activated at this instant, not stepped yet
-        self.add_scalar("x", "input", 0.0, "Position of the front axle along the road", "m")
-        self.add_scalar("v", "input", 0.0, "Forward speed", "m/s")
-        self.add_scalar("y", "input", 0.0, "Lateral position of the lane centre followed", "m")
+        # inputs: x, v, y, then the wheel rows (the kernel's *_inputs struct)
+        self._in = np.zeros(3 + 6 * n)
+        self.add_scalar("x", "input", 0.0, "Position of the front axle along the road", "m",
+                        storage=self._in[0:1])  # fmt: skip
+        self.add_scalar("v", "input", 0.0, "Forward speed", "m/s", storage=self._in[1:2])
+        self.add_scalar("y", "input", 0.0, "Lateral position of the lane centre followed", "m",
+                        storage=self._in[2:3])  # fmt: skip
         self.add_scalar("active", "input", False, "On the road (else zero loads)", type_=bool)
-        n = n_wheels
-        self.road_r = self.add_input_array("wheel[{}].road_r", n, "m", "Road elevation, + up")
-        self.road_drdx = self.add_input_array("wheel[{}].road_drdx", n, "1", "Road slope dr/dx")
-        self.deck_w = self.add_input_array("wheel[{}].deck_w", n, "m", "Deck displacement, + up")
+        rows = [self._in[3 + k * n : 3 + (k + 1) * n] for k in range(6)]
+        self.road_r = self.add_input_array(
+            "wheel[{}].road_r", n, "m", "Road elevation, + up", storage=rows[0]
+        )
+        self.road_drdx = self.add_input_array(
+            "wheel[{}].road_drdx", n, "1", "Road slope dr/dx", storage=rows[1]
+        )
+        self.deck_w = self.add_input_array(
+            "wheel[{}].deck_w", n, "m", "Deck displacement, + up", storage=rows[2]
+        )
         self.deck_dwdt = self.add_input_array(
-            "wheel[{}].deck_dwdt", n, "m/s", "Deck velocity dw/dt at fixed x"
+            "wheel[{}].deck_dwdt", n, "m/s", "Deck velocity dw/dt at fixed x", storage=rows[3]
         )
-        self.deck_dwdx = self.add_input_array("wheel[{}].deck_dwdx", n, "1", "Deck slope dw/dx")
+        self.deck_dwdx = self.add_input_array(
+            "wheel[{}].deck_dwdx", n, "1", "Deck slope dw/dx", storage=rows[4]
+        )
         self.deck_v = self.add_input_array(
-            "wheel[{}].deck_v", n, "m", "Deck lateral displacement, + left"
+            "wheel[{}].deck_v", n, "m", "Deck lateral displacement, + left", storage=rows[5]
         )
+        # outputs: per wheel x, y, Fz, Fy, Fx, then the adapter's (the kernel's *_outputs)
+        self._out = np.zeros(5 * n + n_extra)
+        self._extra_used = 5 * n
+        rows = [self._out[k * n : (k + 1) * n] for k in range(5)]
         self.out_x = self.add_output_array(
-            "wheel[{}].x", n, "m", "Contact point along the road", depends_on=["x", "v"]
-        )
+            "wheel[{}].x", n, "m", "Contact point along the road", depends_on=["x", "v"],
+            storage=rows[0],
+        )  # fmt: skip
         self.out_y = self.add_output_array(
-            "wheel[{}].y", n, "m", "Contact point, lateral (+ left)", depends_on=["x", "v", "y"]
-        )
+            "wheel[{}].y", n, "m", "Contact point, lateral (+ left)", depends_on=["x", "v", "y"],
+            storage=rows[1],
+        )  # fmt: skip
         self.fz = self.add_output_array(
-            "wheel[{}].Fz", n, "N", "Load on the deck, + down", depends_on=_SURFACE
-        )
+            "wheel[{}].Fz", n, "N", "Load on the deck, + down", depends_on=_SURFACE,
+            storage=rows[2],
+        )  # fmt: skip
         self.fy = self.add_output_array(
-            "wheel[{}].Fy", n, "N", "Lateral force on the deck, + left", depends_on=_SURFACE
-        )
+            "wheel[{}].Fy", n, "N", "Lateral force on the deck, + left", depends_on=_SURFACE,
+            storage=rows[3],
+        )  # fmt: skip
         self.fx = self.add_output_array(
             "wheel[{}].Fx", n, "N", "Longitudinal force on the deck, + forward",
-            depends_on=_SURFACE,
+            depends_on=_SURFACE, storage=rows[4],
         )  # fmt: skip
+
+    def output_storage(self, size: int = 1) -> np.ndarray:
+        """The next ``size`` values of the output array, for an adapter output's storage."""
+        start = self._extra_used
+        if start + size > self._out.size:
+            raise ValueError(f"{type(self).__name__}: more outputs than declare_interface said")
+        self._extra_used += size
+        return self._out[start : start + size]
 
     # ------------------------------------------------------------------ hooks
     def make_model(self) -> Any:
@@ -83,7 +124,8 @@ class VehicleSlave(VbiSlave):
         raise NotImplementedError
 
     def extra_outputs(self, inputs: VehicleInputs) -> None:
-        """Write the adapter's own outputs (body acceleration, deflections); default none."""
+        """Write the adapter's own outputs (body acceleration, deflections) on the numpy
+        path; the kernel writes them itself. Default: none."""
 
     # ------------------------------------------------------------------ state for rollback
     @property
@@ -104,6 +146,11 @@ class VehicleSlave(VbiSlave):
         super()._set_fmu_state(state)
         self._rolled_back = True  # the next inputs are a repeated step's end values
 
+    def _ages(self) -> tuple[float, float]:
+        """(s since the surface inputs' instant, s since the position's; see current_inputs)."""
+        lead = self._x_step or 0.0  # the set x (and, ahead, the surface) belong this far on
+        return (self._age - lead if self._ahead else self._age), max(0.0, self._age - lead)
+
     def current_inputs(self) -> VehicleInputs:
         """The inputs carried forward to now (first-order hold over ``self._age`` s).
 
@@ -114,17 +161,15 @@ class VehicleSlave(VbiSlave):
         (docs/master.md). Inputs set after a rollback belong to the end of the coming step,
         the surface included: during that step it is carried back from there.
         """
-        v = float(self.v)
-        lead = self._x_step or 0.0  # the set x (and, ahead, the surface) belong this far on
-        age = self._age - lead if self._ahead else self._age
+        x, v, y = (float(a) for a in self._in[:3])
+        age, x_age = self._ages()
         if age == 0.0:
             return VehicleInputs(
-                float(self.x), v, float(self.y), self.road_r, self.road_drdx, self.deck_w,
+                x, v, y, self.road_r, self.road_drdx, self.deck_w,
                 self.deck_dwdt, self.deck_dwdx, self.deck_v,
             )  # fmt: skip
-        x_age = max(0.0, self._age - lead)
         return VehicleInputs(
-            float(self.x) + v * x_age, v, float(self.y),
+            x + v * x_age, v, y,
             self.road_r + v * self.road_drdx * age, self.road_drdx,
             self.deck_w + (self.deck_dwdt + v * self.deck_dwdx) * age,
             self.deck_dwdt, self.deck_dwdx, self.deck_v,
@@ -133,32 +178,58 @@ class VehicleSlave(VbiSlave):
     # ------------------------------------------------------------------ life cycle
     def initialize(self) -> None:
         self.model = self.make_model()
+        kernel = getattr(self.model, "kernel", None)
+        self._call = None if kernel is None else kernel.bind(self._in, self._out)
+        if self._call is None:
+            reason = getattr(self.model, "kernel_reason", "no compiled kernel")
+            self.log(f"{type(self).__name__}: the numpy step runs: {reason}", Fmi2Status.ok)
         self.update_outputs()
 
-    def _sync_activation(self, inputs: VehicleInputs) -> None:
+    def compiled(self) -> bool:
+        """Whether this build may use the compiled kernel (``"compiled"`` in structure.json)."""
+        return bool(self.structure.get("compiled", True))
+
+    def _sync_activation(self) -> None:
         """Follow the ``active`` input; an activation is redone until the first step.
 
         A Gauss–Seidel master reads the wheel positions (to query the road) before it sets
         the road elevations, so the equilibrium found at the first read may be on stale
         surface inputs: until the vehicle has stepped, it is placed again on every refresh.
         """
-        if bool(self.active) and (self._fresh or not self.model.active):
+        if self.active and (self._fresh or not self.model.active):
+            inputs = self.current_inputs()
             inputs.check(type(self).__name__)
             self.model.activate(inputs)
             self._fresh = True
-        elif not bool(self.active) and self.model.active:
+        elif not self.active and self.model.active:
             self.model.deactivate()
             self._fresh = False
 
+    def _bad_input(self) -> None:
+        """Raise the ValueError naming the input the kernel found not finite (or v < 0)."""
+        self.current_inputs().check(type(self).__name__)
+        raise ValueError(f"{type(self).__name__}: an input is not finite")  # not reached
+
     def update_outputs(self) -> None:
-        if self.model is None:
+        model = self.model
+        if model is None:
+            return
+        if self._fresh or self.active != model.active:
+            self._sync_activation()
+        call = self._call
+        if call is not None:
+            s, lead = call.struct, self._x_step or 0.0  # the ages of _ages, inline: hot path
+            s.age = self._age - lead if self._ahead else self._age
+            s.x_age = self._age - lead if self._age > lead else 0.0
+            s.active = model.active
+            if call.forces(call.ref):
+                self._bad_input()
             return
         inputs = self.current_inputs()
-        self._sync_activation(inputs)
-        if self.model.active:
+        if model.active:
             inputs.check(type(self).__name__)
-        xs, ys = self.model.contact_points(inputs)
-        fz, fy, fx = self.model.contact_forces(inputs)
+        xs, ys = model.contact_points(inputs)
+        fz, fy, fx = model.contact_forces(inputs)
         self.out_x[:], self.out_y[:] = xs, ys
         self.fz[:], self.fy[:], self.fx[:] = fz, fy, fx
         self.extra_outputs(inputs)
@@ -167,11 +238,22 @@ class VehicleSlave(VbiSlave):
         if self._ahead and self._x_step is None:
             self._x_step = step_size  # the step the inputs set after a rollback close
         self._rolled_back = False
-        inputs = self.current_inputs()
-        self._sync_activation(inputs)
-        if self.model.active:
-            inputs.check(type(self).__name__)
-            self.model.step(step_size, inputs)
+        model = self.model
+        if self._fresh or self.active != model.active:
+            self._sync_activation()
+        if model.active:
+            call = self._call
+            if call is not None:
+                model.kernel.use(step_size, self._in[1])  # propagators of the step and speed
+                s, lead = call.struct, self._x_step or 0.0  # _ages, inline
+                s.age = self._age - lead if self._ahead else self._age
+                s.x_age = self._age - lead if self._age > lead else 0.0
+                if call.step(call.ref):
+                    self._bad_input()
+            else:
+                inputs = self.current_inputs()
+                inputs.check(type(self).__name__)
+                model.step(step_size, inputs)
         self._fresh = False
         if self._x_step is None:
             self._x_step = step_size  # the step the set x closes (see current_inputs)

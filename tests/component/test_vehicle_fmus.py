@@ -32,6 +32,22 @@ def fmus(fmu_builder):
     }
 
 
+@pytest.fixture(scope="module")
+def numpy_fmus(fmu_builder):
+    """The same FMUs built to run their numpy physics (``"compiled": false``)."""
+    return {
+        "QuarterCar": FmuDescription(
+            fmu_builder("fmus/vehicles/QuarterCar.py", structure={"compiled": False})
+        ),
+        "Truck18": FmuDescription(
+            fmu_builder("fmus/vehicles/Truck18.py", structure={"compiled": False})
+        ),
+        "MovingLoad": FmuDescription(
+            fmu_builder("fmus/vehicles/MovingLoad.py", structure={"n_axles": 3, "compiled": False})
+        ),
+    }
+
+
 class Vehicle:
     """One initialised FMU instance with by-name helpers."""
 
@@ -224,6 +240,82 @@ def test_state_rollback_reproduces_a_step(fmus):
         veh.fmu.free_state(state)
     finally:
         veh.close()
+
+
+@pytest.mark.parametrize("key", ["QuarterCar", "Truck18", "MovingLoad"])
+def test_compiled_fmu_gives_the_outputs_of_the_numpy_fmu(fmus, numpy_fmus, key):
+    """Every output of the FMU (its C kernel on the adapter's arrays) against the same FMU
+    running its numpy physics, to 1e-12 of each output's scale: activation in Gauss-Seidel
+    order, a bump that lifts wheels off, steps with and without new inputs (the first-order
+    hold), a rolled-back step, deactivation and a new vehicle."""
+    params = {"ct": 300.0} if key == "QuarterCar" else {}
+    pair = [Vehicle(d[key], name=f"veh{i}", **params) for i, d in enumerate((fmus, numpy_fmus))]
+    names = [v.name for v in fmus[key].model_description.modelVariables
+             if v.causality == "output"]  # fmt: skip
+    dt, v = 1e-3, 15.0
+    half = 0.175 if key == "Truck18" else 0.04  # half the bump height, m
+    rows = []
+
+    def each(action, *args):
+        for veh in pair:
+            getattr(veh, action)(*args)
+
+    def surface(t):
+        x = v * t
+        for i in range(1, pair[0].n + 1):
+            s = x - (0.0 if key == "QuarterCar" or i < 3 else 4.85) - 1.0
+            on = 0.0 <= s <= 1.0 and (key != "Truck18" or i % 2 == 1)
+            each("set", f"wheel[{i}].road_r", half * (1 - np.cos(2 * np.pi * s)) if on else 0.0)
+            each("set", f"wheel[{i}].road_drdx", half * 2 * np.pi * np.sin(2 * np.pi * s) * on)
+            each("set", f"wheel[{i}].deck_w", -1e-3 * np.sin(7 * t))
+            each("set", f"wheel[{i}].deck_dwdt", -7e-3 * np.cos(7 * t))
+            each("set", f"wheel[{i}].deck_v", 1e-3 * np.sin(5 * t))
+        each("set", "x", x + v * dt)
+
+    def record():
+        rows.append([[veh.get(n) for n in names] for veh in pair])
+
+    try:
+        messages = [m for veh in pair for _, m in veh.fmu.messages]
+        assert any("numpy step runs" in m for _, m in pair[1].fmu.messages), messages
+        assert not any("numpy step runs" in m for _, m in pair[0].fmu.messages), messages
+        each("set", "v", v)
+        each("set", "y", -1.875)
+        each("set", "active", True)
+        record()  # activates on the surface before the road is set (Gauss-Seidel order)
+        for k in range(250):
+            t = k * dt
+            if k % 5 != 4:  # every fifth step runs on the held inputs
+                surface(t)
+            if k == 150:  # a repeated step: rolled back, given the step's end values
+                states = [veh.fmu.get_state() for veh in pair]
+                each("step", dt)
+                for veh, state in zip(pair, states, strict=True):
+                    veh.fmu.set_state(state)
+                    veh.t = t
+                    veh.fmu.free_state(state)
+                surface(t + dt)
+            each("step", dt)
+            record()
+        each("set", "active", False)
+        record()
+        each("step", dt)
+        each("set", "active", True)
+        record()
+        each("step", dt)
+        record()
+    finally:
+        each("close")
+    rows = np.array(rows)  # (samples, fast / numpy, outputs)
+    scale = np.maximum(np.abs(rows[:, 1]).max(axis=0), 1e-6)
+    error = np.abs(rows[:, 0] - rows[:, 1]) / scale
+    worst = int(np.argmax(error.max(axis=0)))
+    print(f"{key}: worst relative difference {error.max():.1e} ({names[worst]})")
+    assert error.max() < 1e-12, names[worst]
+    if key == "QuarterCar":
+        assert np.any(rows[1:-3, 1, names.index("wheel[1].Fz")] == 0.0), "no lift-off"
+    if key == "Truck18":  # a patch partly off the road on the bump, and after it
+        assert rows[1:-3, 1, names.index("wheel[1].contact")].min() < 0.9, "no lift-off"
 
 
 @pytest.mark.parametrize("key", ["QuarterCar", "Truck18"])
