@@ -110,7 +110,7 @@ class QuarterCarModel:
         self.wheel_offsets = np.zeros(1)  # m behind the front axle
         self.wheel_lateral = np.zeros(1)  # m left of the lane centre
         self.t0 = (params.ms + params.mu) * params.g  # static tyre load, N
-        self.state = np.zeros(4)  # updated in place: the compiled step holds a pointer to it
+        self._state = np.zeros(4)  # updated in place: the compiled step holds a pointer to it
         self.active = False
         ms, mu, ks, cs, kt, ct = (params.ms, params.mu, params.ks, params.cs, params.kt, params.ct)
         # Each mode: y' = A y + b_u·u + b_ud·u̇ + c (u, u̇ = surface height and its rate).
@@ -133,6 +133,15 @@ class QuarterCarModel:
         kernel = QuarterCarKernel(self) if compiled else None
         self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
         self.kernel = kernel if kernel is not None and kernel.available else None
+
+    @property
+    def state(self) -> np.ndarray:
+        """[z_s, z_u, z_s', z_u'] (m, m/s); assigning copies into it (the kernel's array)."""
+        return self._state
+
+    @state.setter
+    def state(self, value: np.ndarray) -> None:
+        self._state[:] = value
 
     # ------------------------------------------------------------------ linear algebra
     def maps(self, dt: float) -> np.ndarray:
