@@ -256,3 +256,86 @@ def test_moving_load_kernel_outputs_equal_the_numpy_model():
     assert call.step(call.ref) == 1 and call.forces(call.ref) == 0  # inactive: not looked at
     call.struct.active = True
     assert call.forces(call.ref) == 1
+
+
+# ------------------------------------------------------------------ one unit, many vehicles
+FLEET = """
+#include "{dir}/quarter_car_kernel.c"
+#include "{dir}/truck18_kernel.c"
+#include "{dir}/moving_load_kernel.c"
+
+/* n quarter cars of one parameter set and step, then n trucks likewise */
+int fleet_step(int n, const qc_params *qp, const qc_maps *qm, qc_state *qs,
+               const qc_inputs *qi, const t18_params *tp, const t18_prop *tq, t18_state *ts,
+               const t18_inputs *ti, double age)
+{{
+    int bad = 0;
+    for (int i = 0; i < n; i++) bad |= qc_step(qp, qm, qs + i, qi + i, age);
+    for (int i = 0; i < n; i++) bad |= t18_step(tp, tq, ts + i, ti + i, age, 0.0);
+    return bad;
+}}
+"""
+
+
+def test_one_translation_unit_steps_several_vehicles_with_the_per_vehicle_functions(tmp_path):
+    """The three kernels #included together (no clashing names, no shared state) step two
+    quarter cars and two trucks in one C call, each as its own model steps alone."""
+    import ctypes
+
+    from fmus.common import kernel as compiled
+    from fmus.vehicles.quarter_car_kernel import SOURCE
+
+    source = tmp_path / "fleet.c"
+    source.write_text(FLEET.format(dir=SOURCE.parent))
+    compiled.compile_kernel(source, tmp_path / "fleet.so")
+    fleet = ctypes.CDLL(str(tmp_path / "fleet.so")).fleet_step
+    fleet.restype = ctypes.c_int
+    fleet.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 8 + [ctypes.c_double]
+    cars = [QuarterCarModel(QuarterCarParams(ct=300.0)) for _ in range(4)]
+    trucks = [Truck18Model(truck_params()) for _ in range(4)]
+    inputs_car, inputs_truck = np.zeros((2, 9)), np.zeros((2, 27))
+    car_states, truck_states = np.zeros((2, 4)), np.zeros((2, 48))
+    for k in range(2):
+        car = VehicleInputs.flat(1, x=float(k), v=15.0 + k)
+        car.road_r[0], car.road_drdx[0] = 0.01 * (k + 1), 0.02
+        truck = VehicleInputs.flat(4, x=float(k), v=12.0)  # one speed: one propagator set
+        truck.road_r[:], truck.deck_v[:] = [0.02 * (k + 1), 0, 0.01, 0], 1e-3
+        for alone in (cars[k], cars[k + 2]):
+            alone.activate(car)
+        for alone in (trucks[k], trucks[k + 2]):
+            alone.activate(truck)
+        cars[k + 2].state[1] += 0.01 * (k + 1)  # different states: the wheel pushed up
+        trucks[k + 2].q[14] += 0.02 * (k + 1)
+        pack_inputs(car, inputs_car[k])
+        pack_inputs(truck, inputs_truck[k])
+        car_states[k], truck_states[k] = cars[k + 2].state, trucks[k + 2]._state
+    qc, t18 = cars[0].kernel, trucks[0].kernel
+    qc.use(1e-3)
+    t18.use(1e-3, 12.0)
+    for _ in range(50):
+        bad = fleet(
+            2,
+            ctypes.byref(qc.params),
+            ctypes.byref(qc.maps),
+            car_states.ctypes.data,
+            inputs_car.ctypes.data,
+            ctypes.byref(t18.params),
+            ctypes.byref(t18.prop),
+            truck_states.ctypes.data,
+            inputs_truck.ctypes.data,
+            ctypes.c_double(0.0),
+        )
+        assert bad == 0
+        for k in range(2):
+            cars[k + 2].kernel.step_inputs(unpack(inputs_car[k], 1), 1e-3)
+            trucks[k + 2].kernel.step_inputs(unpack(inputs_truck[k], 4), 1e-3)
+    for k in range(2):
+        np.testing.assert_array_equal(car_states[k], cars[k + 2].state)
+        np.testing.assert_array_equal(truck_states[k], trucks[k + 2]._state)
+    assert not np.array_equal(car_states[0], car_states[1])
+
+
+def unpack(row: np.ndarray, n: int) -> VehicleInputs:
+    """The VehicleInputs of a packed ``*_inputs`` row (the inverse of pack_inputs)."""
+    rows = [row[3 + k * n : 3 + (k + 1) * n].copy() for k in range(6)]
+    return VehicleInputs(float(row[0]), float(row[1]), float(row[2]), *rows)
