@@ -31,7 +31,8 @@ from results_file import publish  # noqa: E402
 from fmus.wheelloads.model import TYPE_NAMES  # noqa: E402
 from orchestrator.studies import edwl  # noqa: E402
 from orchestrator.studies.cases import database_road  # noqa: E402
-from orchestrator.studies.study import QUICK_GRID, derive_seed  # noqa: E402
+from orchestrator.studies.edwl_build import run_edwl_case  # noqa: E402
+from orchestrator.studies.grid import QUICK_GRID, derive_seed  # noqa: E402
 
 OUT = REPO / "benchmarks" / "results" / "edwl_engines.txt"
 
@@ -42,8 +43,9 @@ def main() -> None:
     parser.add_argument("--approach", type=float, default=edwl.APPROACH, help="m")
     args = parser.parse_args()
     road = database_road(derive_seed(QUICK_GRID.study_seed, "road", {}))  # the main job's
-    cases = edwl.plan(road, speeds=(args.speed,), lanes=(1,), tyre_seeds=(edwl.TYRE_SEEDS[0],),
-                      approach=args.approach, smooth_types=())  # fmt: skip
+    grid = edwl.DatabaseGrid(speeds=(args.speed,), lanes=(1,), tyre_seeds=(edwl.TYRE_SEEDS[0],),
+                             approach=args.approach, smooth_types=())  # fmt: skip
+    cases = grid.cases(road)
     lines = [
         f"EDWL database run, one vehicle at {args.speed:g} m/s (the truck over the 5-span "
         f"bridge, the quarter cars over a rigid deck), {args.approach:g} m approach, 1 ms steps, "
@@ -58,7 +60,7 @@ def main() -> None:
         wall, result = {}, {}
         for engine in ("fmu", "direct"):
             started = time.perf_counter()
-            result[engine] = edwl.run_edwl_case(dataclasses.replace(case, engine=engine))
+            result[engine] = run_edwl_case(dataclasses.replace(case, engine=engine))
             wall[engine] = time.perf_counter() - started
             total[engine] += wall[engine]
         steps = result["fmu"]["steps"]

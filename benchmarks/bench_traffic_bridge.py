@@ -32,9 +32,9 @@ from results_file import publish  # noqa: E402
 from fmus.wheelloads.model import EdwlTable, default_geometries  # noqa: E402
 from orchestrator import fmu as fmu_module  # noqa: E402
 from orchestrator.master import CoSimulation, MasterOptions  # noqa: E402
+from orchestrator.studies.catalogue import FIVE_SPANS, ssv  # noqa: E402
+from orchestrator.studies.edwl import Database  # noqa: E402
 from orchestrator.studies.systems import (  # noqa: E402
-    FIVE_SPANS,
-    ssv,
     traffic_parameters,
     traffic_slots,
     traffic_system,
@@ -130,7 +130,8 @@ def main() -> None:
     parser.add_argument("--edwl-s", type=float, default=20.0, help="simulated s, EDWL")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        database = DATABASE if DATABASE.is_file() else zero_database(Path(tmp) / "zero.npz")
+        database = Database.load(DATABASE if DATABASE.is_file() else
+                                 zero_database(Path(tmp) / "zero.npz"))  # fmt: skip
         stop = max(args.coupled_s, args.edwl_s)
         slots = traffic_slots(traffic_parameters(0.30, 1), stop)
         common = dict(rho=0.30, seed=1, road=ROAD, database=database, n_slots=slots)

@@ -1,5 +1,7 @@
 """Build our Python FMUs with pythonfmu, skipping those whose sources did not change.
 
+The FMUs go to the FMU cache (``orchestrator.paths.FMU_CACHE``) unless told otherwise.
+
 An FMU source is an adapter file ``fmus/<component>/<Name>.py`` (capitalised name: the FMU's
 model name, unique across fmus/). Its FMU carries, under resources/:
 
@@ -19,16 +21,16 @@ import json
 import re
 import shutil
 import tempfile
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from orchestrator.errors import VbiError
+from orchestrator.paths import FMU_CACHE, FMUS_DIR
+from orchestrator.shim import install_shim, source_digest
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-FMUS_DIR = REPO_ROOT / "fmus"
-DEFAULT_OUT = REPO_ROOT / "build" / "fmus"
 REQUIREMENTS = "numpy\nscipy\n"
 _ADAPTER = re.compile(r"^[A-Z][A-Za-z0-9]*\.py$")
 
@@ -81,7 +83,7 @@ def content_hash(source_py: Path, structure: dict[str, Any]) -> str:
         digest.update(f.read_bytes())
     digest.update(json.dumps(structure, sort_keys=True).encode())
     digest.update(pythonfmu.__version__.encode())
-    digest.update(_shim_digest().encode())
+    digest.update(source_digest().encode())
     return digest.hexdigest()
 
 
@@ -103,7 +105,7 @@ def fmu_file_name(source_py: Path, structure: dict[str, Any] | None) -> str:
 
 def build_fmu(
     source_py: str | Path,
-    out_dir: str | Path = DEFAULT_OUT,
+    out_dir: str | Path = FMU_CACHE,
     structure: dict[str, Any] | None = None,
     force: bool = False,
 ) -> BuildResult:
@@ -163,22 +165,12 @@ def build_fmu(
     return BuildResult(target, True, digest)
 
 
-def _shim_digest() -> str:
-    from orchestrator.shim import source_digest
-
-    return source_digest()
-
-
 def add_c_host_shim(fmu: Path) -> None:
     """Let C hosts (dlopen, RTLD_LOCAL) load ``fmu`` on Linux: orchestrator/shim, in place.
 
     Where the shim cannot be made (no gcc, a statically linked Python) the FMU is left as
     pythonfmu built it, with a warning: it still runs in Python hosts such as fmpy.
     """
-    import warnings
-
-    from orchestrator.shim import install_shim
-
     try:
         install_shim(fmu)
     except VbiError as exc:
@@ -186,7 +178,7 @@ def add_c_host_shim(fmu: Path) -> None:
 
 
 def build_all(
-    out_dir: str | Path = DEFAULT_OUT, force: bool = False, fmus_dir: Path = FMUS_DIR
+    out_dir: str | Path = FMU_CACHE, force: bool = False, fmus_dir: Path = FMUS_DIR
 ) -> list[BuildResult]:
     """Build every FMU under ``fmus_dir`` with its default structure."""
     return [build_fmu(src, out_dir, None, force) for src in fmu_sources(fmus_dir)]

@@ -3,6 +3,7 @@
 Every user error, and a co-simulation that fails, ends as one line ``vbi: error: ...`` on
 stderr with exit code 2, and no traceback unless ``--debug``. Domain subcommands
 (``system``, ``edwl``, ``study``, figures) live in ``orchestrator.studies`` and register here.
+A SYSTEM argument is a path or the name of a shipped system (``orchestrator.paths``).
 """
 
 from __future__ import annotations
@@ -17,28 +18,30 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.errors import VbiError
+from orchestrator.paths import FMU_CACHE, find_system, results_dir
 
 # One BLAS thread per process (before numpy loads): the FE and modal solves are small and on a
 # 2-core machine threads only contend; sweeps get their parallelism from processes.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-RESULTS = REPO_ROOT / "results"
+SYSTEM_HELP = ".ssd file, .ssp archive or folder, or a shipped system's name (e.g. two_mass)"
 _COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable]] = {}
 
 
 # ---------------------------------------------------------------------------------- build
 def _configure_build(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, default=None, help="output folder (default build/fmus)")
+    p.add_argument(
+        "--out", type=Path, default=None, help=f"output folder (default the cache, {FMU_CACHE})"
+    )
     p.add_argument("--force", action="store_true", help="rebuild even if sources did not change")
     p.add_argument("--validate", action="store_true", help="run fmpy's validation on each FMU")
 
 
 def _run_build(args: argparse.Namespace) -> int:
-    from orchestrator.build import DEFAULT_OUT, build_all
+    from orchestrator.build import build_all
 
-    out = args.out or DEFAULT_OUT
+    out = args.out or FMU_CACHE
     for result in build_all(out, force=args.force):
         state = "built" if result.rebuilt else "up to date"
         shown = result.path
@@ -56,7 +59,7 @@ def _run_build(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------- info
 def _configure_info(p: argparse.ArgumentParser) -> None:
-    p.add_argument("system", type=Path, help=".ssd file, .ssp archive or folder")
+    p.add_argument("system", type=Path, help=SYSTEM_HELP)
     p.add_argument("--variables", action="store_true", help="list every variable")
 
 
@@ -65,7 +68,7 @@ def _run_info(args: argparse.Namespace) -> int:
     from orchestrator.fmu import FmuDescription
     from orchestrator.ssp import read_system
 
-    system = read_system(args.system)
+    system = read_system(find_system(args.system))
     ensure_fmus(system)
     print(f"system {system.name}  ({system.source})")
     print(
@@ -99,7 +102,7 @@ def _run_info(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------- run
 def _configure_run(p: argparse.ArgumentParser) -> None:
-    p.add_argument("system", type=Path, help=".ssd file, .ssp archive or folder")
+    p.add_argument("system", type=Path, help=SYSTEM_HELP)
     p.add_argument("--start", type=float, default=None, help="start time, s")
     p.add_argument("--stop", type=float, default=None, help="stop time, s (default: the SSD's)")
     p.add_argument("--step", type=float, default=None, help="communication step, s")
@@ -225,9 +228,10 @@ def run_system(
 
 
 def _run_run(args: argparse.Namespace) -> int:
-    out = args.out or RESULTS / f"{args.system.stem}-{dt.datetime.now():%Y%m%d-%H%M%S}"
+    system = find_system(args.system)
+    out = args.out or results_dir() / f"{system.stem}-{dt.datetime.now():%Y%m%d-%H%M%S}"
     manifest = run_system(
-        args.system,
+        system,
         out,
         args.stop,
         args.step,
@@ -283,7 +287,7 @@ def _run_validate(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------- export
 def _configure_export(p: argparse.ArgumentParser) -> None:
-    p.add_argument("system", type=Path, help=".ssd file, .ssp archive or folder")
+    p.add_argument("system", type=Path, help=SYSTEM_HELP)
     p.add_argument("--out", type=Path, default=None, help="FMU file (default <system>.fmu)")
     p.add_argument("--step", type=float, default=None, help="fixed step of the container, s")
 
@@ -293,29 +297,16 @@ def _run_export(args: argparse.Namespace) -> int:
     from orchestrator.export import export_fmu
     from orchestrator.ssp import read_system
 
-    system = read_system(args.system)
+    system = read_system(find_system(args.system))
     ensure_fmus(system)
     print(export_fmu(system, args.out or Path(f"{args.system.stem}.fmu"), step=args.step))
     return 0
 
 
-# ---------------------------------------------------------------------------------- study
-def _configure_study(p: argparse.ArgumentParser) -> None:
-    from orchestrator.studies.study import configure_parser
-
-    configure_parser(p)
-
-
-def _run_study(args: argparse.Namespace) -> int:
-    from orchestrator.studies.study import run_command
-
-    return run_command(args)
-
-
 _COMMANDS.update(
     {
         "build": (
-            "build every FMU under fmus/ (skips unchanged ones)",
+            "build every FMU under fmus/ into the cache (skips unchanged ones)",
             (_configure_build, _run_build),
         ),
         "info": (
@@ -331,10 +322,6 @@ _COMMANDS.update(
         "export-fmu": (
             "pack an SSP system into one co-simulation FMU (fmpy's FMU container)",
             (_configure_export, _run_export),
-        ),
-        "study": (
-            "the service-year impact-factor study (grid on Dask, resumable, HTML report)",
-            (_configure_study, _run_study),
         ),
     }
 )

@@ -16,10 +16,12 @@ import os
 from pathlib import Path
 from typing import Any
 
-from orchestrator.build import DEFAULT_OUT, FMUS_DIR, REPO_ROOT, build_fmu, fmu_sources
+from orchestrator.build import build_fmu, fmu_sources
 from orchestrator.errors import VbiError
 from orchestrator.fmu import FmuDescription
+from orchestrator.paths import FMU_CACHE, PACKAGE_ROOT
 from orchestrator.ssp import Component, Connection, Connector, System, write_ssd
+from orchestrator.validate import check_contract
 
 VARIANTS_FILE = "fmu_variants.json"
 
@@ -34,11 +36,11 @@ class SystemBuilder:
     stop, step : float
         Default experiment stop time and communication step, s.
     fmu_dir : Path
-        Where FMUs are built (default build/fmus).
+        Where FMUs are built (default the FMU cache, ``orchestrator.paths``).
     """
 
     def __init__(
-        self, name: str, stop: float, step: float = 1e-3, fmu_dir: Path = DEFAULT_OUT
+        self, name: str, stop: float, step: float = 1e-3, fmu_dir: Path = FMU_CACHE
     ) -> None:
         self.name = name
         self.stop = stop
@@ -67,19 +69,17 @@ class SystemBuilder:
         if adapter.suffix == ".fmu":
             path = adapter.resolve()
         else:
-            source = adapter if adapter.is_absolute() else REPO_ROOT / adapter
+            source = adapter if adapter.is_absolute() else PACKAGE_ROOT / adapter
             path = build_fmu(source, self.fmu_dir, structure).path
             if structure:
                 self._variants[path.name] = {
-                    "adapter": source.relative_to(REPO_ROOT).as_posix(),
+                    "adapter": source.relative_to(PACKAGE_ROOT).as_posix(),
                     "structure": structure,
                 }
         if name in self.components:
             raise VbiError(f"system {self.name}: component {name!r} added twice")
         desc = FmuDescription(path)
         if role is not None:
-            from orchestrator.validate import check_contract
-
             problems = check_contract(
                 {n: v for n, v in desc.variables.items()}, role, f"{name} ({path.name})"
             )
@@ -128,12 +128,15 @@ class SystemBuilder:
 
 
 def ensure_fmus(system: System) -> None:
-    """Build our own FMUs a system refers to under build/fmus/ when missing or stale.
+    """Point the components that name our own FMUs at the FMU cache, built there if needed.
 
+    Our FMUs are those in the FMU cache, and those a system names in a ``build/fmus/`` folder:
+    shipped systems name them so, relative to the source tree (``../../build/fmus/Bridge.fmu``:
+    the cache of a checkout), and an installation takes them from its own cache instead.
     Default builds are found by adapter name (``Bridge.fmu`` from ``fmus/bridge/Bridge.py``),
-    variants through ``fmu_variants.json`` beside the SSD.
+    variants through ``fmu_variants.json`` beside the SSD. Missing or stale ones are built.
     """
-    adapters = {p.stem: p for p in fmu_sources(FMUS_DIR)}
+    adapters = {p.stem: p for p in fmu_sources()}
     variants: dict[str, dict[str, Any]] = {}
     if system.base_dir is not None and (Path(system.base_dir) / VARIANTS_FILE).is_file():
         variants = json.loads((Path(system.base_dir) / VARIANTS_FILE).read_text())
@@ -141,10 +144,14 @@ def ensure_fmus(system: System) -> None:
         if comp.source_path is None:
             continue
         path = Path(comp.source_path)
-        if path.parent.resolve() != DEFAULT_OUT.resolve():
+        in_cache = path.parent.resolve() == FMU_CACHE.resolve()
+        if not (in_cache or path.parent.parts[-2:] == ("build", "fmus")):
             continue
         if path.name in variants:
             entry = variants[path.name]
-            build_fmu(REPO_ROOT / entry["adapter"], DEFAULT_OUT, entry["structure"])
+            built = build_fmu(PACKAGE_ROOT / entry["adapter"], FMU_CACHE, entry["structure"])
         elif path.stem in adapters:
-            build_fmu(adapters[path.stem], DEFAULT_OUT)
+            built = build_fmu(adapters[path.stem], FMU_CACHE)
+        else:
+            continue
+        comp.source_path = built.path

@@ -28,28 +28,38 @@ ROLES = ("vehicle", "road", "bridge", "traffic")
 
 @dataclass(frozen=True)
 class Need:
-    """One variable a role needs: name pattern ({} is the 1-based index), causality, type."""
+    """One variable a role needs: name pattern ({} is the 1-based index), causality, type.
+
+    ``wired`` names the variables of the other roles it is connected to in our systems
+    (``role.name``, {} there the other's own index: a vehicle's wheel j is the bridge's slot j
+    and the road's point j of that system); the domain layer wires vehicles from it.
+    """
 
     name: str
     causality: str
     type: str
     unit: str | None
+    wired: tuple[str, ...] = ()
 
 
 _R, _I, _B = "Real", "Integer", "Boolean"
 CONTRACT: dict[str, tuple[list[Need], list[Need], str]] = {
     # role: (scalars, per-index fields, the indexed family's counting field)
     "vehicle": (
-        [Need("x", "input", _R, "m"), Need("v", "input", _R, "m/s"),
-         Need("y", "input", _R, "m"), Need("active", "input", _B, None)],
-        [Need("wheel[{}].road_r", "input", _R, "m"),
-         Need("wheel[{}].road_drdx", "input", _R, "1"),
-         Need("wheel[{}].deck_w", "input", _R, "m"),
-         Need("wheel[{}].deck_dwdt", "input", _R, "m/s"),
-         Need("wheel[{}].deck_dwdx", "input", _R, "1"),
-         Need("wheel[{}].deck_v", "input", _R, "m"),
-         Need("wheel[{}].x", "output", _R, "m"), Need("wheel[{}].y", "output", _R, "m"),
-         Need("wheel[{}].Fz", "output", _R, "N"), Need("wheel[{}].Fy", "output", _R, "N"),
+        [Need("x", "input", _R, "m", ("traffic.slot[{}].x",)),
+         Need("v", "input", _R, "m/s", ("traffic.slot[{}].v",)),
+         Need("y", "input", _R, "m", ("traffic.slot[{}].y",)),
+         Need("active", "input", _B, None, ("traffic.slot[{}].active",))],
+        [Need("wheel[{}].road_r", "input", _R, "m", ("road.point[{}].r",)),
+         Need("wheel[{}].road_drdx", "input", _R, "1", ("road.point[{}].drdx",)),
+         Need("wheel[{}].deck_w", "input", _R, "m", ("bridge.slot[{}].w",)),
+         Need("wheel[{}].deck_dwdt", "input", _R, "m/s", ("bridge.slot[{}].dwdt",)),
+         Need("wheel[{}].deck_dwdx", "input", _R, "1", ("bridge.slot[{}].dwdx",)),
+         Need("wheel[{}].deck_v", "input", _R, "m", ("bridge.slot[{}].v",)),
+         Need("wheel[{}].x", "output", _R, "m", ("bridge.slot[{}].x", "road.point[{}].x")),
+         Need("wheel[{}].y", "output", _R, "m", ("bridge.slot[{}].y", "road.point[{}].y")),
+         Need("wheel[{}].Fz", "output", _R, "N", ("bridge.slot[{}].Fz",)),
+         Need("wheel[{}].Fy", "output", _R, "N", ("bridge.slot[{}].Fy",)),
          Need("wheel[{}].Fx", "output", _R, "N")],
         "wheel",
     ),

@@ -5,13 +5,14 @@
     python scripts/compare_edwl.py --jitter --database DB --stop 30   # the CA's slowing on/off
     python scripts/compare_edwl.py --grid --database DB --stop 30     # the quick speed grid
 
-1. Builds (or reuses) the EDWL database of the road (orchestrator.studies.edwl).
+1. Builds (or reuses) the EDWL database of the road (orchestrator.studies.edwl_build).
 2. Single vehicles (truck, light truck, car) over the 5-span bridge: EDWL against their own
    fully coupled runs (same start, same tyre seed).
 3. Smooth, median and busy traffic (rho = 0.07, 0.15, 0.30), the same CA realisation through
    both paths: fully coupled at 1 ms, EDWL at 5 ms (and at 1 ms, to show the step is enough).
-   Max vertical and lateral mid-span displacements of every span, Rs, impact factors, wall
-   times; the busy/smooth ratio beside the paper's 2.28.
+   Max vertical and lateral mid-span displacements of every span, Rs, impact factors and the
+   governing span (orchestrator.studies.impact, as the study computes them), wall times; the
+   busy/smooth ratio beside the paper's 2.28.
 4. Writes results/edwl_compare/: comparison.json, comparison.md, histories (Parquet, 10 ms),
    figure11.png (vertical and lateral mid-span displacements, as the paper's figure 11).
 """
@@ -25,14 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.build import REPO_ROOT
+from fmus.traffic.model import TrafficConfig, TrafficModel
 from orchestrator.compose import SystemBuilder
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
-from orchestrator.studies import edwl
+from orchestrator.paths import results_dir
+from orchestrator.simulate import Run, simulate
+from orchestrator.studies import impact
+from orchestrator.studies.catalogue import FIVE_SPANS, SCENARIOS
+from orchestrator.studies.edwl import GRIDS, QUICK, Database, subset
+from orchestrator.studies.edwl_build import build_database
 from orchestrator.studies.systems import (
-    FIVE_SPANS,
-    SCENARIOS,
     convoy_traffic_system,
     traffic_parameters,
     traffic_record_patterns,
@@ -40,36 +42,32 @@ from orchestrator.studies.systems import (
     traffic_system,
 )
 
-OUT = REPO_ROOT / "results" / "edwl_compare"
+OUT = results_dir() / "edwl_compare"
 PAPER = {"smooth": 0.0486, "busy": 0.1106, "ratio": 2.28}  # m, max vertical mid-span (fig. 11)
 MAIN_SPAN = 3  # the 90 m span
 
 
-def run(builder: SystemBuilder, step: float) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
-    system = builder.system()
-    rec = MemoryRecorder()
-    started = time.perf_counter()
-    CoSimulation(system, MasterOptions(step=step, stop=system.stop_time)).run(
-        traffic_record_patterns(), rec
-    )
-    return np.array(rec.times), rec.data, time.perf_counter() - started
+def run(builder: SystemBuilder, step: float) -> Run:
+    return simulate(builder, traffic_record_patterns(), step=step)
 
 
-def maxima(data: dict[str, np.ndarray], times: np.ndarray, t_from: float = 0.0) -> dict:
-    """Per span: max |w_mid|, max |v_mid|, max |Rs| and IM = (Rd - Rs)/Rs, over t >= t_from."""
-    sel = times >= t_from - 1e-12
-    out = {}
-    for j in range(1, len(FIVE_SPANS) + 1):
-        rd = float(np.max(np.abs(data[f"bridge.span[{j}].w_mid"][sel])))
-        rs = float(np.max(np.abs(data[f"bridge_static.span[{j}].w_mid_static"][sel])))
-        vd = float(np.max(np.abs(data[f"bridge.span[{j}].v_mid"][sel])))
-        out[f"span[{j}]"] = {"w_mid_max_abs": rd, "v_mid_max_abs": vd,
-                             "w_mid_static_max_abs": rs, "IM": (rd - rs) / rs}  # fmt: skip
-    gov = max(out, key=lambda k: out[k]["w_mid_static_max_abs"])
-    out["governing"] = {"span": gov, **out[gov]}
+def maxima(result: Run, t_from: float = 0.0) -> dict:
+    """Per span, over t >= t_from: Rd = max |w_mid|, Rs = max |w_mid_static|, IM and the
+    governing span as the study has them (orchestrator.studies.impact), and max |v_mid|."""
+    sel = result.times >= t_from - 1e-12
+    w = result.stack("bridge.span[{}].w_mid")[:, sel]
+    ws = result.stack("bridge_static.span[{}].w_mid_static")[:, sel]
+    v = result.stack("bridge.span[{}].v_mid")[:, sel]
+    spans, gov = impact.span_impacts(impact.response_summary(w, ws))
+    out = {
+        f"span[{s.span}]": {"w_mid_max_abs": s.rd, "v_mid_max_abs": impact.peak_abs(v[s.span - 1]),
+                            "w_mid_static_max_abs": s.rs, "IM": s.im}
+        for s in spans
+    }  # fmt: skip
+    out["governing"] = {"span": f"span[{gov}]", **out[f"span[{gov}]"]}
     out["max_over_spans"] = {
-        "w_mid_max_abs": max(out[f"span[{j}]"]["w_mid_max_abs"] for j in range(1, 6)),
-        "v_mid_max_abs": max(out[f"span[{j}]"]["v_mid_max_abs"] for j in range(1, 6)),
+        key: max(out[f"span[{s.span}]"][key] for s in spans)
+        for key in ("w_mid_max_abs", "v_mid_max_abs")
     }
     return out
 
@@ -79,20 +77,20 @@ def rel(a: float, b: float) -> float:
     return a / b - 1.0 if b else float("nan")
 
 
-def save_history(path: Path, times: np.ndarray, data: dict, every: float = 0.01) -> None:
+def save_history(path: Path, result: Run, every: float = 0.01) -> None:
     import pandas as pd
 
+    times = result.times
     k = max(1, int(round(every / (times[1] - times[0]))))
-    frame = pd.DataFrame({"time": times[::k], **{n: v[::k] for n, v in data.items()}})
+    frame = pd.DataFrame({"time": times[::k], **{n: v[::k] for n, v in result.data.items()}})
     frame.to_parquet(path)
 
 
-def single_vehicles(database: Path, road: dict, out: dict) -> None:
+def single_vehicles(database: Database, road: dict, out: dict) -> None:
     """Each type alone at 37.5 m/s: EDWL against its own coupled run."""
-    table = edwl.load_database(database)
     rows = {}
     for vtype, lane in ((1, 1), (2, 1), (3, 2)):
-        approach = table.meta["approach_m"][f"t{vtype}-l{lane}-v37.5-e0"]
+        approach = database.meta["approach_m"][f"t{vtype}-l{lane}-v37.5-e0"]
         stop = (approach + sum(FIVE_SPANS) + 6.0) / 37.5
         res = {}
         for path, step in (("coupled", 1e-3), ("edwl", 1e-3)):
@@ -101,8 +99,8 @@ def single_vehicles(database: Path, road: dict, out: dict) -> None:
                 road=road, database=database, stop=stop, step=step,
                 zone=(-approach - 1.0, 360.0),
             )  # fmt: skip
-            times, data, wall = run(builder, step)
-            res[path] = (maxima(data, times), wall)
+            result = run(builder, step)
+            res[path] = (maxima(result), result.wall_time_s)
         c, e = res["coupled"][0], res["edwl"][0]
         rows[str(vtype)] = {
             "lane": lane,
@@ -121,7 +119,7 @@ def single_vehicles(database: Path, road: dict, out: dict) -> None:
     out["single_vehicle"] = rows
 
 
-def platoon(database: Path, road: dict, out: dict) -> None:
+def platoon(database: Database, road: dict, out: dict) -> None:
     """Twelve vehicles at a constant 30 m/s in both lanes: EDWL differs only by interaction.
 
     At a grid speed, without speed or lane changes, each vehicle's EDWL loads are its own run's;
@@ -137,8 +135,7 @@ def platoon(database: Path, road: dict, out: dict) -> None:
         builder = convoy_traffic_system(f"platoon_{path}", convoy, path=path, road=road,
                                         database=database, stop=stop, step=1e-3,
                                         zone=(-150.0, 360.0))  # fmt: skip
-        times, data, wall = run(builder, 1e-3)
-        res[path] = maxima(data, times)
+        res[path] = maxima(run(builder, 1e-3))
     c, e = res["coupled"], res["edwl"]
     spans = [s for s in c if s.startswith("span[")]
     out["platoon"] = {
@@ -153,7 +150,7 @@ def platoon(database: Path, road: dict, out: dict) -> None:
 
 
 def traffic_runs(
-    database: Path, quick: Path, road: dict, args: argparse.Namespace, out: dict
+    database: Database, quick: Database, road: dict, args: argparse.Namespace, out: dict
 ) -> dict:
     histories = {}
     out["traffic"] = {}
@@ -175,17 +172,18 @@ def traffic_runs(
             common["database"] = db
             builder = traffic_system(f"{name}_{key}", path=path, step=step, **common)
             n_fmus = len(builder.components)
-            times, data, wall = run(builder, step)
+            result = run(builder, step)
+            wall = result.wall_time_s
             row[key] = {
                 "step": step,
                 "wall_s": wall,
                 "wall_per_simulated_s": wall / args.stop,
                 "fmus": n_fmus,
-                "maxima": maxima(data, times),
-                "maxima_after_10s": maxima(data, times, 10.0) if args.stop > 20 else None,
+                "maxima": maxima(result),
+                "maxima_after_10s": maxima(result, 10.0) if args.stop > 20 else None,
             }
-            save_history(OUT / f"history_{name}_{key}.parquet", times, data)
-            histories[(name, key)] = (times, data)
+            save_history(OUT / f"history_{name}_{key}.parquet", result)
+            histories[(name, key)] = result
             print(f"{name} {key}: {wall:.1f} s wall, max |w_mid| "
                   f"{row[key]['maxima']['max_over_spans']['w_mid_max_abs'] * 1e3:.2f} mm",
                   flush=True)  # fmt: skip
@@ -216,7 +214,7 @@ def traffic_runs(
     return histories
 
 
-def speed_jitter(database: Path, road: dict, args: argparse.Namespace) -> dict:
+def speed_jitter(database: Database, road: dict, args: argparse.Namespace) -> dict:
     """EDWL error with and without the CA's random slowing, on the same traffic seed.
 
     With p_slow = 0 free traffic keeps its speed (the grid's top speed) and its lane, so each
@@ -224,8 +222,8 @@ def speed_jitter(database: Path, road: dict, args: argparse.Namespace) -> dict:
     second and the trucks' slow body modes carry the speed history that EDWL cannot know.
     The difference between the two errors is the share of EDWL's error due to speed changes.
     """
-    out: dict = {"database": str(database), "road": road, "seed": args.seed, "stop": args.stop,
-                 "t_from": 10.0, "runs": {}}  # fmt: skip
+    out: dict = {"database": str(database.path), "road": road, "seed": args.seed,
+                 "stop": args.stop, "t_from": 10.0, "runs": {}}  # fmt: skip
     for name, rho in SCENARIOS.items():
         if rho not in args.rhos:
             continue
@@ -238,8 +236,8 @@ def speed_jitter(database: Path, road: dict, args: argparse.Namespace) -> dict:
                                          path=path, road=road, database=database,
                                          stop=args.stop, step=step, n_slots=slots,
                                          traffic_overrides=overrides)  # fmt: skip
-                times, data, wall = run(builder, step)
-                row[path] = {"wall_s": wall, "maxima": maxima(data, times, out["t_from"])}
+                result = run(builder, step)
+                row[path] = {"wall_s": result.wall_time_s, "maxima": maxima(result, out["t_from"])}
             c, e = row["coupled"]["maxima"], row["edwl"]["maxima"]
             spans = [k for k in c if k.startswith("span[")]
             row["w_mid_error"] = {
@@ -271,8 +269,6 @@ def deck_speed_shares(rho: float, seed: int, stop: float, edges: list[float]) ->
 
     From the Traffic FMU's own model (fmus.traffic.model), the traffic the runs see.
     """
-    from fmus.traffic.model import TrafficConfig, TrafficModel
-
     cfg = TrafficConfig.from_parameters(traffic_parameters(rho, seed))
     model = TrafficModel(cfg, (0, 0, 0), assign=False)
     speeds = []
@@ -284,19 +280,26 @@ def deck_speed_shares(rho: float, seed: int, stop: float, edges: list[float]) ->
     return (counts / max(counts.sum(), 1)).tolist()
 
 
-def grid_effect(database: Path, road: dict, args: argparse.Namespace) -> dict:
+def quick_subset(database: Database, suffix: str) -> Database:
+    """The database's part on the quick grid (edwl.QUICK), saved beside it."""
+    table = subset(database.table, QUICK.speeds, len(QUICK.tyre_seeds))
+    path = database.path.with_name(database.path.stem + suffix)
+    return Database(table.save(path), table)
+
+
+def grid_effect(database: Database, road: dict, args: argparse.Namespace) -> dict:
     """EDWL on a database against EDWL on its subset at the quick grid (edwl.QUICK).
 
     What the quick study's coarser speed grid costs in the maxima, per occupancy, with the
     share of deck samples slower than the grid's lowest speed (they get that speed's loads
     scaled down linearly to zero at rest).
     """
-    quick = database.with_name(database.stem + "-subset-quick.npz")
-    speeds = edwl.QUICK["speeds"]
-    edwl.subset(edwl.load_database(database), speeds, len(edwl.QUICK["tyre_seeds"])).save(quick)
-    table_speeds = [float(v) for v in edwl.load_database(database).speeds]
-    out: dict = {"database": str(database), "grid": list(speeds), "database_speeds": table_speeds,
-                 "seed": args.seed, "stop": args.stop, "t_from": 10.0, "runs": {}}  # fmt: skip
+    quick = quick_subset(database, "-subset-quick.npz")
+    speeds = QUICK.speeds
+    table_speeds = [float(v) for v in database.table.speeds]
+    out: dict = {"database": str(database.path), "grid": list(speeds),
+                 "database_speeds": table_speeds, "seed": args.seed, "stop": args.stop,
+                 "t_from": 10.0, "runs": {}}  # fmt: skip
     for name, rho in SCENARIOS.items():
         if rho not in args.rhos:
             continue
@@ -306,8 +309,8 @@ def grid_effect(database: Path, road: dict, args: argparse.Namespace) -> dict:
             builder = traffic_system(f"{name}_grid_{key}", rho=rho, seed=args.seed, path="edwl",
                                      road=road, database=db, stop=args.stop, step=5e-3,
                                      n_slots=slots)  # fmt: skip
-            times, data, wall = run(builder, 5e-3)
-            row[key] = {"wall_s": wall, "maxima": maxima(data, times, out["t_from"])}
+            result = run(builder, 5e-3)
+            row[key] = {"wall_s": result.wall_time_s, "maxima": maxima(result, out["t_from"])}
         a, b = row["database"]["maxima"], row["grid"]["maxima"]
         spans = [k for k in a if k.startswith("span[")]
         row["w_mid_error"] = {k: rel(b[k]["w_mid_max_abs"], a[k]["w_mid_max_abs"]) for k in spans}
@@ -366,11 +369,11 @@ def figure(histories: dict, path: Path) -> None:
     for j in range(1, len(FIVE_SPANS) + 1):
         for name in names:
             for key, style in (("coupled", "-"), ("edwl", "--")):
-                times, data = histories[(name, key)]
+                result = histories[(name, key)]
                 label = f"{name} {key}" if j == 1 else None
-                axes[0, j - 1].plot(times, data[f"bridge.span[{j}].w_mid"] * 100, style,
+                axes[0, j - 1].plot(result.times, result[f"bridge.span[{j}].w_mid"] * 100, style,
                                     color=colours[name], lw=0.8, label=label)  # fmt: skip
-                axes[1, j - 1].plot(times, data[f"bridge.span[{j}].v_mid"] * 100, style,
+                axes[1, j - 1].plot(result.times, result[f"bridge.span[{j}].v_mid"] * 100, style,
                                     color=colours[name], lw=0.8)  # fmt: skip
         length = FIVE_SPANS[j - 1]
         axes[0, j - 1].set_title(f"span {j} ({length:g} m)")
@@ -461,13 +464,14 @@ def main() -> None:
     args.rhos = [float(r) for r in args.rhos.split(",")]
     OUT.mkdir(parents=True, exist_ok=True)
     road = {"seed": args.road_seed, "roughness_mode": 2, "phi_n0_given": args.phi}
-    database = args.database or REPO_ROOT / "results" / "edwl" / f"road-s{args.road_seed}-A.npz"
+    path = args.database or results_dir() / "edwl" / f"road-s{args.road_seed}-A.npz"
     started = time.perf_counter()
     if args.database is not None and args.database.is_file():
-        road = edwl.load_database(database).meta["road"]  # a given database, used as it is
+        database = Database.load(path)  # a given database, used as it is
+        road = database.road
     else:
-        database = edwl.build_database(database, road, n_workers=args.workers, keep_cases=True)
-    table = edwl.load_database(database)
+        database = build_database(path, road, GRIDS["full"], n_workers=args.workers,
+                                  keep_cases=True)  # fmt: skip
     # the single measurements: results/edwl_compare/<name>.json and .md, nothing else
     for name, measure, write_markdown in (("grid", grid_effect, grid_markdown),
                                           ("jitter", speed_jitter, jitter_markdown)):  # fmt: skip
@@ -477,8 +481,9 @@ def main() -> None:
             (OUT / f"{name}.md").write_text(write_markdown(result))
             print(write_markdown(result))
             return
-    out: dict = {"road": road, "seed": args.seed, "stop": args.stop, "database": str(database),
-                 "database_build_s": table.meta.get("build", {}).get("wall_time_s")}  # fmt: skip
+    out: dict = {"road": road, "seed": args.seed, "stop": args.stop,
+                 "database": str(database.path),
+                 "database_build_s": database.meta.get("build", {}).get("wall_time_s")}  # fmt: skip
     if args.platoon_only:
         old = json.loads((OUT / "comparison.json").read_text())
         platoon(database, road, old)
@@ -488,8 +493,7 @@ def main() -> None:
     if not args.skip_single:
         single_vehicles(database, road, out)
         platoon(database, road, out)
-    quick = database.with_name(database.stem + "-quick.npz")
-    edwl.subset(table, edwl.QUICK["speeds"], len(edwl.QUICK["tyre_seeds"])).save(quick)
+    quick = quick_subset(database, "-quick.npz")
     histories = traffic_runs(database, quick, road, args, out)
     paper_side_by_side(out)
     figure(histories, OUT / "figure11.png")

@@ -25,11 +25,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from fmus.wheelloads.model import TYPE_NAMES
-from orchestrator.build import REPO_ROOT
-from orchestrator.studies import cases, edwl
+from orchestrator.paths import results_dir
+from orchestrator.studies import cases
+from orchestrator.studies.catalogue import TYPE_NAMES
+from orchestrator.studies.edwl import Database
 
-OUT = REPO_ROOT / "results" / "edwl_compare"
+OUT = results_dir() / "edwl_compare"
 KEYS = ["year", "alpha", "rho", "seed", "location"]
 
 
@@ -42,12 +43,13 @@ def database_of(study: Path) -> Path:
 
 def load_differences(rigid: Path, coupled: Path) -> list[dict]:
     """Per quarter-car run: rms and max of the Fz difference over the deck, and wall times."""
-    a, b = edwl.load_database(rigid), edwl.load_database(coupled)
+    db_a, db_b = Database.load(rigid), Database.load(coupled)
+    a, b = db_a.table, db_b.table
     deck = (a.x > 0.0) & (a.x < float(sum(a.meta["spans"])))
     walls = (a.meta["build"]["case_wall_time_s"], b.meta["build"]["case_wall_time_s"])
     lanes, speeds = list(a.meta["lanes"]), list(a.speeds)
     rows = []
-    for c in (c for c in edwl._cases_of(a) if c.rigid_deck):
+    for c in (c for c in db_a.grid.cases(db_a.road) if c.rigid_deck):
         at = (lanes.index(c.lane), c.entry, speeds.index(c.speed))
         ra, rb = a.dfz[c.vtype][at][:, deck], b.dfz[c.vtype][at][:, deck]
         rows.append({

@@ -1,9 +1,10 @@
 """Calibrate the deterioration constants so that eq. 24 gives the class sequence of table 2.
 
-Run from the repository root:
+The calibration itself; scripts/calibrate_deterioration.py runs it, prints the fits and
+writes them as the parameter sets ssp/params/road_deterioration*.ssv:
 
-    python -m fmus.road.calibrate_deterioration            # prints, writes the SSV files
-    python -m fmus.road.calibrate_deterioration --dry-run  # prints only
+    python scripts/calibrate_deterioration.py            # prints, writes the SSV files
+    python scripts/calibrate_deterioration.py --dry-run  # prints only
 
 What is calibrated, and why this way (details and results in docs/road.md):
 
@@ -24,11 +25,8 @@ What is calibrated, and why this way (details and results in docs/road.md):
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy.optimize import linprog, minimize_scalar
@@ -45,9 +43,6 @@ ESAL0 = 1.0  # million 80 kN ESAL in the first year
 #: Calibration bounds.
 ETA_RANGE = (0.01, 0.7)  # 1/year
 SNC_RANGE = (2.0, 8.0)
-
-REPO = Path(__file__).resolve().parents[2]
-SSV_DIR = REPO / "ssp" / "params"
 
 
 def class_iri_intervals() -> tuple[np.ndarray, np.ndarray]:
@@ -184,46 +179,3 @@ def report(fit: Fit) -> str:
         lines.append("    IRI   " + " ".join(f"{i:.3f}" for _, i, _, _ in seq))
         lines.append("    phi   " + " ".join(f"{p:.3g}" for _, _, p, _ in seq))
     return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--dry-run", action="store_true", help="print, do not write SSV files")
-    args = parser.parse_args(argv)
-
-    fits = {form: calibrate(form) for form in FORMS}
-    for form, fit in fits.items():
-        print(report(fit))
-        seq = sequence(fit.model(), 0.0, range(1, 16))
-        got = {t: CLASS_LETTERS.index(c.rstrip("+")) + 1 for t, _, _, c in seq}
-        if got != TABLE2 or fit.margin <= 0:
-            print(f"  form {form}: table 2 NOT reproduced within the bounds", file=sys.stderr)
-    print("\nIdentifiability: feasible eta range (best margin, m/km) for other assumed IRI0:")
-    for form in FORMS:
-        for iri0 in (0.6, 0.8, 1.0, 1.2, 1.4, 1.6):
-            fr = feasible_eta_range(form, iri0)
-            text = "infeasible" if fr is None else f"eta {fr[0]:.4f}-{fr[1]:.4f}, {fr[2]:.4f}"
-            print(f"  {form:5s} IRI0 = {iri0:.1f}: {text}")
-
-    if not args.dry_run:
-        from orchestrator.ssp import write_ssv
-
-        types = {"deterioration_form": "Integer"}
-        write_ssv(
-            ssv_params(fits["paper"]),
-            SSV_DIR / "road_deterioration.ssv",
-            name="road_deterioration",
-            types=types,
-        )
-        write_ssv(
-            ssv_params(fits["hdm"]),
-            SSV_DIR / "road_deterioration_hdm.ssv",
-            name="road_deterioration_hdm",
-            types=types,
-        )
-        print(f"\nwrote {SSV_DIR / 'road_deterioration.ssv'} and road_deterioration_hdm.ssv")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

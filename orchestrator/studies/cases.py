@@ -15,32 +15,40 @@
    response to the static wheel loads, of every span;
 4. returned: the peaks per span (``impact.response_summary``), the first vertical frequency of
    the bridge, the road level, short histories for the figures, and on the EDWL path the share
-   of the scaled database where wheels would lift off (``edwl.lift_off_share``, per type too)
-   with an ``invalid_reason`` when it exceeds ``edwl.LIFT_OFF_LIMIT``: the linear scaling
+   of the scaled database where wheels would lift off (``Database.lift_off_shares``, per type
+   too) with an ``invalid_reason`` when it exceeds ``edwl.LIFT_OFF_LIMIT``: the linear scaling
    holds only for wheels that stay on the road.
+
+A case process reads its database once (``ensure_database`` returns it read); the WheelLoads
+FMU then reads the file it is given.
 """
 
 from __future__ import annotations
 
 import fcntl
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from orchestrator.build import REPO_ROOT
-from orchestrator.studies.systems import ssv
+from orchestrator.paths import EDWL_CACHE
+from orchestrator.simulate import simulate
+from orchestrator.studies.catalogue import bridge_first_vertical_frequency, ssv
+from orchestrator.studies.edwl import GRIDS, LIFT_OFF_LIMIT, Database, road_phi
+from orchestrator.studies.edwl_build import build_database
+from orchestrator.studies.grid import CaseSpec, StudyError, derive_seed
+from orchestrator.studies.impact import response_summary
+from orchestrator.studies.systems import traffic_record_patterns, traffic_system
 
 PHI_REF = 5e-6  # m^3, class A (paper convention, n0 = 1/(2π)): the databases' road level
 DURATION = 40.0  # s of traffic per case (after the CA's own warm-up)
 STEP_EDWL = 5e-3  # s: the bridge is the only dynamic model (docs/traffic_on_bridge.md)
 STEP_COUPLED = 1e-3  # s: the vehicle–bridge loop
 HISTORY_POINTS = 400
-#: where the databases are kept; VBI_EDWL_CACHE moves it (a benchmark's fresh cache, a shared disk
-#: for the workers of a remote cluster)
-CACHE = Path(os.environ.get("VBI_EDWL_CACHE", REPO_ROOT / "build" / "edwl"))
+#: where the databases are kept (``orchestrator.paths``: VBI_EDWL_CACHE moves it, for a
+#: benchmark's fresh cache or a shared disk for the workers of a remote cluster)
+CACHE = EDWL_CACHE
 
 
 def road_parameters(road_seed: int) -> dict[str, Any]:
@@ -63,39 +71,33 @@ def database_path(road_seed: int, grid: str) -> Path:
 
 def ensure_database(
     road_seed: int, grid: str = "full", serial: bool = True, n_workers: int = 2
-) -> Path:
-    """Build the replicate's database unless it exists (one builder at a time, file lock).
+) -> Database:
+    """The replicate's database, built unless it exists (one builder at a time, file lock).
 
     ``grid`` names one of ``edwl.GRIDS``: "full" (edwl's default speed grid and tyre
     entries), "quick" (``edwl.QUICK``) or "one_speed" (tests).
     """
-    from orchestrator.studies import edwl
-    from orchestrator.studies.study import StudyError
-
-    if grid not in edwl.GRIDS:
+    if grid not in GRIDS:
         raise StudyError(f"study: case option edwl_grid = {grid!r} is not one of "
-                         f"{sorted(edwl.GRIDS)}")  # fmt: skip
-    options = edwl.GRIDS[grid]
+                         f"{sorted(GRIDS)}")  # fmt: skip
     out = database_path(road_seed, grid)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out.with_suffix(".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        return edwl.build_database(
-            out, database_road(road_seed), serial=serial, n_workers=n_workers, **options
+        return build_database(
+            out, database_road(road_seed), GRIDS[grid], serial=serial, n_workers=n_workers
         )
 
 
-def road_seed(spec: Any) -> int:
+def road_seed(spec: CaseSpec) -> int:
     """The road's seed: the replicate's, or with option ``one_road`` the study's own road
     (every replicate drives the same road; only traffic and tyre paths vary)."""
     if spec.options.get("one_road"):
-        from orchestrator.studies.study import derive_seed
-
         return derive_seed(spec.study_seed, "road", {})
     return spec.seeds()["road"]
 
 
-def prepare(cases: Sequence[Any], serial: bool = False, n_workers: int | None = None) -> None:
+def prepare(cases: Sequence[CaseSpec], serial: bool = False, n_workers: int | None = None) -> None:
     """Build the databases of every replicate the EDWL cases need, before the sweep."""
     needed = {
         (road_seed(c), str(c.options.get("edwl_grid", "full"))) for c in cases if c.path == "edwl"
@@ -104,31 +106,23 @@ def prepare(cases: Sequence[Any], serial: bool = False, n_workers: int | None = 
         ensure_database(seed, grid, serial=serial, n_workers=n_workers or 2)
 
 
-def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
+def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
     """One case of the study (module docstring); pure: the result depends on ``spec`` only."""
-    from orchestrator.master import CoSimulation, MasterOptions
-    from orchestrator.record import MemoryRecorder
-    from orchestrator.studies import edwl
-    from orchestrator.studies.impact import response_summary
-    from orchestrator.studies.study import bridge_first_vertical_frequency
-    from orchestrator.studies.systems import traffic_record_patterns, traffic_system
-
     seeds = spec.seeds()
     duration = float(spec.options.get("duration", DURATION))
     # the road of the year, as the Road FMU itself makes it (deterioration model and cap)
     year_road = {**road_parameters(road_seed(spec)), "year": float(spec.year),
                  "alpha": float(spec.alpha)}  # fmt: skip
-    phi = edwl.road_phi(year_road)
+    phi = road_phi(year_road)
     if spec.path == "edwl":
         step = float(spec.options.get("step", STEP_EDWL))
         grid = str(spec.options.get("edwl_grid", "full"))
         database = ensure_database(road_seed(spec), grid)
-        table = edwl.load_database(database)  # once: the scale and the validity read it
         road = database_road(road_seed(spec))
-        scale = edwl.scale_for(year_road, table)
+        scale = database.scale_for(year_road)
     else:
         step = float(spec.options.get("step", STEP_COUPLED))
-        database, table, scale, road = None, None, 1.0, year_road
+        database, scale, road = None, 1.0, year_road
     builder = traffic_system(
         f"case-{spec.case_id}",
         rho=spec.rho,
@@ -140,30 +134,22 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
         stop=duration,
         step=step,
     )
-    system = builder.system()
-    recorder = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=step, stop=duration)).run(
-        traffic_record_patterns(), recorder
-    )
-    data = recorder.data
-    n_spans = sum(1 for k in data if k.startswith("bridge.span[") and k.endswith("].w_mid"))
-    w = np.vstack([data[f"bridge.span[{j}].w_mid"] for j in range(1, n_spans + 1)])
-    ws = np.vstack([data[f"bridge_static.span[{j}].w_mid_static"] for j in range(1, n_spans + 1)])
-    t = np.array(recorder.times)
-    result: dict[str, Any] = response_summary(w, ws, t)
-    for j in range(1, n_spans + 1):
-        result[f"span[{j}].v_mid.max_abs"] = float(np.max(np.abs(data[f"bridge.span[{j}].v_mid"])))
-    every = max(1, len(t) // HISTORY_POINTS)
+    run = simulate(builder, traffic_record_patterns(), step=step, stop=duration)
+    w = run.stack("bridge.span[{}].w_mid")
+    ws = run.stack("bridge_static.span[{}].w_mid_static")
+    v = run.stack("bridge.span[{}].v_mid")
+    spans = range(1, w.shape[0] + 1)
+    result: dict[str, Any] = response_summary(w, ws, run.times)
+    for j in spans:
+        result[f"span[{j}].v_mid.max_abs"] = float(np.max(np.abs(v[j - 1])))
+    every = max(1, len(run.times) // HISTORY_POINTS)
     result["histories"] = {
-        "t": t[::every].tolist(),
-        **{f"span[{j}].w_mid": w[j - 1, ::every].tolist() for j in range(1, n_spans + 1)},
-        **{
-            f"span[{j}].v_mid": data[f"bridge.span[{j}].v_mid"][::every].tolist()
-            for j in range(1, n_spans + 1)
-        },
+        "t": run.times[::every].tolist(),
+        **{f"span[{j}].w_mid": w[j - 1, ::every].tolist() for j in spans},
+        **{f"span[{j}].v_mid": v[j - 1, ::every].tolist() for j in spans},
     }
-    if table is not None:
-        result.update(_edwl_validity(database, table, scale))
+    if database is not None:
+        result.update(_edwl_validity(database, scale))
     result["bridge.f1_vertical_hz"] = bridge_first_vertical_frequency()
     result["road.phi_n0"] = phi
     result["road.scale"] = scale
@@ -171,7 +157,7 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
         f"{duration:g} s of CA traffic per case after the automaton's warm-up; step {step:g} s",
         "EDWL databases at phi_ref = 5e-6 m^3 scaled by sqrt(phi_t/phi_ref) (linear vehicles);"
         " valid while the scaled loads keep the wheels on the road (lift-off share <= "
-        f"{edwl.LIFT_OFF_LIMIT:g} of the deck samples), cases beyond are flagged, not fitted"
+        f"{LIFT_OFF_LIMIT:g} of the deck samples), cases beyond are flagged, not fitted"
         if spec.path == "edwl"
         else "fully coupled: every vehicle its own FMU on the road of the year",
         "road roughness capped at the top of class E (2.048e-3 m^3) where eq. 24 exceeds it",
@@ -182,8 +168,8 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
             "the 22.5 m/s loads scaled to zero at rest; max deflections within 0.03 % of the "
             "finer grid at rho 0.15, 1.3 % at rho 0.30 (docs/traffic_on_bridge.md section 7)"
         )
-    if table is not None:
-        rigid = sorted(set(table.types) - set(edwl.coupled_types_of(table)))
+    if database is not None:
+        rigid = sorted(set(database.table.types) - set(database.coupled_types))
         if rigid:
             result["assumptions"].append(
                 f"database runs of vehicle types {rigid} over a rigid deck (their loads feel the "
@@ -193,17 +179,14 @@ def run_case(spec: Any, workdir: Path) -> dict[str, Any]:
     return result
 
 
-def _edwl_validity(database: Path, table: Any, scale: float) -> dict[str, Any]:
-    """Lift-off shares of the scaled database (``table``, read from the file ``database``)
-    and, above the limit, why the case is invalid."""
-    from orchestrator.studies import edwl
-
-    shares = edwl.lift_off_shares(table, scale)
-    out: dict[str, Any] = {"edwl.database": Path(database).name}
+def _edwl_validity(database: Database, scale: float) -> dict[str, Any]:
+    """Lift-off shares of the scaled database and, above the limit, why the case is invalid."""
+    shares = database.lift_off_shares(scale)
+    out: dict[str, Any] = {"edwl.database": database.path.name}
     out.update({f"edwl.lift_off_share.{name}": v for name, v in shares.items()})
     worst = max(shares, key=shares.__getitem__)
     out["edwl.lift_off_share"] = shares[worst]
-    if shares[worst] > edwl.LIFT_OFF_LIMIT:
+    if shares[worst] > LIFT_OFF_LIMIT:
         out["invalid_reason"] = (
             f"EDWL outside its validity: scaled by {scale:.3g} from the class-A database, the "
             f"{worst} wheels lift off in {shares[worst]:.1%} of the deck samples (clipped at "

@@ -1,15 +1,23 @@
-"""The domain subcommands of ``vbi``: component figures, traffic-bridge systems, EDWL databases.
+"""The domain subcommands of ``vbi``: figures, traffic-bridge systems, EDWL databases, the study.
 
 Each entry of ``COMMANDS`` is ``name: (help, (configure(parser), run(args) -> exit code))``,
-merged into the CLI by ``orchestrator.cli``.
+merged into the CLI by ``orchestrator.cli``. The arguments are declared here; each command's
+work is done by the module it concerns, imported when the command runs (the only
+function-local imports of the domain layer): those modules load numpy, scipy and fmpy, and the
+figures matplotlib, which ``vbi --help`` and the generic commands do not need (0.1 s to start
+instead of about 1.5 s).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 from pathlib import Path
 
-from orchestrator.build import REPO_ROOT
+from orchestrator.errors import VbiError
+from orchestrator.paths import results_dir
+from orchestrator.ssp import write_ssv
+from orchestrator.studies.grid import PATHS, StudyGrid
 
 FIGURES = {
     "road": "orchestrator.studies.road_figures:write_road_figures",
@@ -19,14 +27,12 @@ FIGURES = {
 
 def _configure_figures(p: argparse.ArgumentParser) -> None:
     p.add_argument("component", choices=sorted(FIGURES), help="whose figures")
-    p.add_argument("--out", type=Path, default=None, help="folder (default results/figures-<c>)")
+    p.add_argument("--out", type=Path, default=None, help="folder (default ./results/figures-<c>)")
 
 
 def _run_figures(args: argparse.Namespace) -> int:
-    import importlib
-
-    module, func = FIGURES[args.component].split(":")
-    out = args.out or REPO_ROOT / "results" / f"figures-{args.component}"
+    module, func = FIGURES[args.component].split(":")  # matplotlib, when asked for
+    out = args.out or results_dir() / f"figures-{args.component}"
     out.mkdir(parents=True, exist_ok=True)
     for path in getattr(importlib.import_module(module), func)(out):
         print(path)
@@ -81,22 +87,23 @@ def _configure_system(p: argparse.ArgumentParser) -> None:
     for name in ("heavy", "light", "car"):
         t.add_argument(f"--slots-{name}", type=int, default=None,
                        help=f"{name} slots (default: sized for the run)")  # fmt: skip
-    t.add_argument("--out", type=Path, default=None, help="SSD (default results/systems/...)")
+    t.add_argument("--out", type=Path, default=None, help="SSD (default ./results/systems/...)")
 
 
 def _run_system(args: argparse.Namespace) -> int:
-    from orchestrator.errors import VbiError
-    from orchestrator.studies import edwl
-    from orchestrator.studies.systems import SCENARIOS, traffic_system
+    from orchestrator.studies.catalogue import SCENARIOS
+    from orchestrator.studies.edwl import Database
+    from orchestrator.studies.systems import traffic_system
 
     rho = args.rho if args.rho is not None else SCENARIOS[args.scenario or "median"]
     road = _road(args)
     scale = args.scale
+    database = None if args.database is None else Database.load(args.database)
     if args.path == "edwl":
-        if args.database is None:
+        if database is None:
             raise VbiError("vbi system traffic: --path edwl needs --database (vbi edwl build)")
         if scale is None:
-            scale = edwl.scale_for(road, args.database)
+            scale = database.scale_for(road)
     step = args.step or (1e-3 if args.path == "coupled" else 5e-3)
     counts = [args.slots_heavy, args.slots_light, args.slots_car]
     n_slots = None
@@ -106,10 +113,10 @@ def _run_system(args: argparse.Namespace) -> int:
         n_slots = dict(zip(("n_slots_heavy", "n_slots_light", "n_slots_car"), counts, strict=True))
     name = f"traffic_r{rho:g}_s{args.seed}_{args.path}"
     builder = traffic_system(
-        name, rho=rho, seed=args.seed, path=args.path, road=road, database=args.database,
+        name, rho=rho, seed=args.seed, path=args.path, road=road, database=database,
         scale=1.0 if scale is None else scale, stop=args.stop, step=step, n_slots=n_slots,
     )  # fmt: skip
-    out = args.out or REPO_ROOT / "results" / "systems" / f"{name}.ssd"
+    out = args.out or results_dir() / "systems" / f"{name}.ssd"
     path = builder.write(out)
     ssv = write_scenario_ssv(builder, path.with_suffix(".ssv"))
     print(path)
@@ -123,8 +130,6 @@ def write_scenario_ssv(builder: object, path: Path) -> Path:
 
     The SSD holds the same values inline; this set names them as ``vbi run --set`` takes them.
     """
-    from orchestrator.ssp import write_ssv
-
     keys = {"traffic": None, "road": None, "wheelloads": ("database", "scale")}
     params = {}
     for inst, names in keys.items():
@@ -159,7 +164,7 @@ def _configure_edwl(p: argparse.ArgumentParser) -> None:
         help="direct: the FMUs' physics stepped in process (default, 2-3x faster); fmu: the "
         "FMUs through the master (same loads to 5e-5 of their peak)",
     )  # fmt: skip
-    b.add_argument("--out", type=Path, default=None, help="NPZ (default results/edwl/...)")
+    b.add_argument("--out", type=Path, default=None, help="NPZ (default ./results/edwl/...)")
     b.add_argument("--no-progress", action="store_true")
     i = sub.add_parser("info", help="what an EDWL database holds and how it was built")
     i.add_argument("database", type=Path)
@@ -167,8 +172,6 @@ def _configure_edwl(p: argparse.ArgumentParser) -> None:
 
 def _numbers(text: str, kind: type, option: str) -> tuple:
     """The comma-separated numbers of a command-line option; a one-line error naming it."""
-    from orchestrator.errors import VbiError
-
     try:
         return tuple(kind(v) for v in text.split(",") if v.strip())
     except ValueError:
@@ -177,16 +180,17 @@ def _numbers(text: str, kind: type, option: str) -> tuple:
 
 
 def _run_edwl(args: argparse.Namespace) -> int:
-    from orchestrator.studies import edwl
+    from orchestrator.studies.edwl import Database, DatabaseGrid
+    from orchestrator.studies.edwl_build import build_database
 
     if args.action == "info":
-        table = edwl.load_database(args.database)
-        m = table.meta
+        database = Database.load(args.database)
+        m, table = database.meta, database.table
         print(f"{args.database}: road {m['road']}, spans {m['spans']} m")
         print(
             f"  speeds {m['speeds']} m/s, lanes {m['lanes']}, types {m['types']}, "
             f"tyre seeds {m['tyre_seeds']}, smooth-road part for types {m['smooth_types']}, "
-            f"over the bridge for types {list(edwl.coupled_types_of(table))} (the others over a "
+            f"over the bridge for types {list(database.coupled_types)} (the others over a "
             "rigid deck)"
         )
         print(f"  x {table.x[0]:g} .. {table.x[-1]:g} m every {table.dx:g} m, step {m['step']} s")
@@ -196,19 +200,110 @@ def _run_edwl(args: argparse.Namespace) -> int:
             print(f"  built in {build['wall_time_s']:.0f} s ({build['mode']}, {engine} engine)")
         return 0
     road = _road(args)
-    out = args.out or REPO_ROOT / "results" / "edwl" / (
+    out = args.out or results_dir() / "edwl" / (
         f"road-s{args.road_seed}-" + "-".join(f"{k}{v}" for k, v in road.items() if k != "seed")
         + ".npz"
     )  # fmt: skip
-    path = edwl.build_database(
-        out, road, speeds=_numbers(args.speeds, float, "--speeds"),
+    grid = DatabaseGrid(
+        speeds=_numbers(args.speeds, float, "--speeds"),
         lanes=_numbers(args.lanes, int, "--lanes"), types=_numbers(args.types, int, "--types"),
         tyre_seeds=_numbers(args.tyre_seeds, int, "--tyre-seeds"),
-        serial=args.serial, n_workers=args.workers, progress=not args.no_progress,
-        engine=args.engine, coupled_types=_numbers(args.coupled_types, int, "--coupled-types"),
+        coupled_types=_numbers(args.coupled_types, int, "--coupled-types"),
     )  # fmt: skip
-    print(path)
+    database = build_database(out, road, grid, serial=args.serial, n_workers=args.workers,
+                              progress=not args.no_progress, engine=args.engine)  # fmt: skip
+    print(database.path)
     return 0
+
+
+# ------------------------------------------------------------------ vbi study
+def configure_study(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``vbi study``."""
+    d = StudyGrid()
+    p.add_argument(
+        "--name",
+        default=None,
+        help="study folder ./results/<name> (default: 'study', 'quick' with --quick)",
+    )
+    p.add_argument("--out", type=Path, default=None, help="study folder (overrides --name)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="the README's quick study: years 1,4,7,10, alpha 0, rho 0.15, 2 seeds",
+    )
+    p.add_argument(
+        "--years",
+        default=None,
+        help=f"years, e.g. 1-20 or 1,10,20 (default {d.years[0]}-{d.years[-1]})",
+    )
+    p.add_argument(
+        "--alphas", default=None, help="traffic growth rates, e.g. 0,3%%,5%% (default 0,0.03,0.05)"
+    )
+    p.add_argument("--rhos", default=None, help="occupancies (default 0.07,0.15,0.30)")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help=f"Monte-Carlo replicates per case (default {len(d.seeds)})",
+    )
+    p.add_argument(
+        "--seed-indices",
+        default=None,
+        help="explicit replicate indices, e.g. 0,3 or 2-4 (overrides --seeds)",
+    )
+    p.add_argument("--study-seed", type=int, default=d.study_seed, help="the master seed")
+    p.add_argument(
+        "--path",
+        choices=PATHS,
+        default="edwl",
+        help="equivalent dynamic wheel loads (default) or fully coupled",
+    )
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra case option (JSON value; repeatable; part of the case id)",
+    )
+    p.add_argument(
+        "--case-function",
+        default=None,
+        metavar="MODULE:NAME",
+        help="the case function (default: the project's, orchestrator.studies.cases:run_case)",
+    )
+    p.add_argument(
+        "--f1",
+        type=float,
+        default=None,
+        help="first vertical frequency of the bridge, Hz (default: from the model)",
+    )
+    p.add_argument(
+        "--governing",
+        choices=("static", "dynamic"),
+        default="static",
+        help="governing span: largest static (default) or dynamic response",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="an existing Dask scheduler (default: a local cluster)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local cluster worker processes (default: CPU count)",
+    )
+    p.add_argument("--serial", action="store_true", help="run in this process, without Dask")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-report", action="store_true", help="tables only, no figures/report")
+
+
+def _run_study(args: argparse.Namespace) -> int:
+    from orchestrator.studies.study import run_command
+
+    return run_command(args)
 
 
 COMMANDS = {
@@ -223,5 +318,9 @@ COMMANDS = {
     "edwl": (
         "EDWL database: build it from single-vehicle runs, or show what it holds",
         (_configure_edwl, _run_edwl),
+    ),
+    "study": (
+        "the service-year impact-factor study (grid on Dask, resumable, HTML report)",
+        (configure_study, _run_study),
     ),
 }

@@ -1,7 +1,7 @@
 """The EDWL database's single-vehicle runs without FMI calls: the FMUs' own physics, in process.
 
 A database run is one vehicle, the road and the bridge, fully coupled, for tens of thousands
-of 1 ms steps. Through the master (``orchestrator.studies.edwl.single_vehicle_system``) a step
+of 1 ms steps. Through the master (``orchestrator.studies.systems.single_vehicle_system``) a step
 costs two to three times its physics: the FMI calls and value copies, the Traffic FMU moving
 one vehicle at constant speed, the output checks. This file runs the same case on the physics
 objects that the FMU adapters build (each adapter class instantiated here and ``initialize()``
@@ -32,8 +32,11 @@ from typing import Any
 import numpy as np
 
 from fmus.bridge.model import Response
+from fmus.traffic.model import TrafficConfig
 from fmus.vehicles.contact import VehicleInputs
 from orchestrator.errors import VbiError
+from orchestrator.studies.catalogue import ADAPTERS, BRIDGE, ROAD, TYPES, WHEELS
+from orchestrator.studies.catalogue import vehicle_parameters as _vehicle_parameters
 
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
@@ -75,10 +78,6 @@ def run_direct(case: Any) -> dict[str, Any]:
         [amplitude m, wavelength m, phase rad] (zeros for a quarter car); ``steps``. Samples
         at t = 0, h, 2h, ... as a recorder of the FMU run has them.
     """
-    from fmus.traffic.model import TrafficConfig
-    from orchestrator.studies.edwl import TYPES, _vehicle_parameters
-    from orchestrator.studies.systems import ADAPTERS, BRIDGE, ROAD, WHEELS
-
     model_name = TYPES[case.vtype][0]
     params = _vehicle_parameters(case.vtype)
     truck = model_name == "truck18"

@@ -12,11 +12,12 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from orchestrator.build import DEFAULT_OUT, REPO_ROOT, build_all
+from orchestrator.build import build_all
 from orchestrator.fmu import FmuDescription
+from orchestrator.paths import FMU_CACHE, PACKAGE_ROOT
 from orchestrator.validate import CONTRACT
 
-DOC = REPO_ROOT / "docs" / "interfaces.md"
+DOC = PACKAGE_ROOT / "docs" / "interfaces.md"  # in a source checkout
 _INDEXED = re.compile(r"^(\w+)\[(\d+)\](.*)$")
 
 HEADER = """# Interfaces of our FMUs
@@ -65,7 +66,7 @@ def _collapse(desc: FmuDescription) -> list[tuple[str, str, str, str, str]]:
     return out
 
 
-def render(fmu_dir: Path = DEFAULT_OUT) -> str:
+def render(fmu_dir: Path = FMU_CACHE) -> str:
     """The page's Markdown for the default builds in ``fmu_dir`` (built if needed)."""
     results = build_all(fmu_dir)
     parts = [HEADER]

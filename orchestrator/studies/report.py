@@ -4,7 +4,8 @@ This file owns what a reader of a study sees: the equivalents of the paper's fig
 (mid-span displacement histories by year for each α, IM against year for each ρ and α, μ_t with
 its fit) as PNGs under ``figures/``, and ``report.html``, a single file with the figures
 embedded as base64 PNG, our numbers beside the paper's, every assumption, and how to reproduce
-each number. Input: an ``orchestrator.studies.study.Analysis``; nothing here computes physics.
+each number. Input: an ``orchestrator.studies.analysis.Analysis``; nothing here computes
+physics.
 """
 
 from __future__ import annotations
@@ -14,11 +15,16 @@ import datetime as dt
 import html
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from orchestrator.studies import impact
+from orchestrator.studies.analysis import Analysis
+from orchestrator.sweep import SweepReport
+
+if TYPE_CHECKING:  # pandas comes with the analysis' tables
+    import pandas as pd
 
 PAPER = (
     "Yin, Cai et al., Impact factors of bridges in service under stochastic traffic flow and "
@@ -42,17 +48,17 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def _gov(a: Any) -> Any:
+def _gov(a: Analysis) -> pd.DataFrame:
     s = a.summary
     return s[(s["location"] == "governing") & (s["path"] == (a.path_ref or s["path"].iloc[0]))]
 
 
-def _close(series: Any, value: float) -> Any:
+def _close(series: pd.Series, value: float) -> np.ndarray:
     return np.isclose(series.to_numpy(float), value)
 
 
 # ------------------------------------------------------------------------------ figures
-def fig_histories(a: Any, alpha: float, out: Path) -> Path | None:
+def fig_histories(a: Analysis, alpha: float, out: Path) -> Path | None:
     """Figures 12–14: governing mid-span deflection against time for a few years, one α."""
     t = a.table
     rows = t[(t["location"] == "governing") & _close(t["alpha"], alpha)]
@@ -99,7 +105,7 @@ def fig_histories(a: Any, alpha: float, out: Path) -> Path | None:
     return _save(fig, out)
 
 
-def fig15(a: Any, out: Path) -> Path:
+def fig15(a: Analysis, out: Path) -> Path:
     """Figure 15: governing-span IM (mean, 95 % CI over seeds) against year."""
     g = _gov(a)
     rhos = sorted(set(g["rho"]))
@@ -146,7 +152,7 @@ def fig15(a: Any, out: Path) -> Path:
     return _save(fig, out)
 
 
-def fig16(a: Any, out: Path) -> Path | None:
+def fig16(a: Analysis, out: Path) -> Path | None:
     """Figure 16: μ_t by year for each α, and the yearly mean with our fit and the paper's."""
     if a.table5 is None:
         return None
@@ -198,7 +204,7 @@ def fig16(a: Any, out: Path) -> Path | None:
     return _save(fig, out)
 
 
-def fig_spans(a: Any, out: Path) -> Path:
+def fig_spans(a: Analysis, out: Path) -> Path:
     """IM of every span's mid-point against year (mean over α, ρ and seeds)."""
     t = a.table[a.table["location"] != "governing"]
     plt = _plt()
@@ -214,7 +220,7 @@ def fig_spans(a: Any, out: Path) -> Path:
     return _save(fig, out)
 
 
-def make_figures(a: Any, out_dir: Path) -> dict[str, Path]:
+def make_figures(a: Analysis, out_dir: Path) -> dict[str, Path]:
     """Every figure of the report under ``out_dir/figures``; {title: path}."""
     figs = Path(out_dir) / "figures"
     made: dict[str, Path] = {}
@@ -262,7 +268,7 @@ def _img(path: Path) -> str:
     return f'<img alt="{_e(path.name)}" src="data:image/png;base64,{data}">'
 
 
-def _paper_rows(a: Any) -> list[list[Any]]:
+def _paper_rows(a: Analysis) -> list[list[Any]]:
     """Our numbers beside the paper's headline numbers."""
     g = _gov(a)
     rows: list[list[Any]] = []
@@ -320,7 +326,7 @@ def _paper_rows(a: Any) -> list[list[Any]]:
     return rows
 
 
-def _table5_html(a: Any) -> str:
+def _table5_html(a: Analysis) -> str:
     if a.table5 is None:
         return "<p>No table 5: " + _e(a.fit_note) + "</p>"
     t5 = a.table5
@@ -360,7 +366,7 @@ def _invalid_html(invalid: dict[int, str]) -> str:
     )
 
 
-def _codes_html(a: Any) -> str:
+def _codes_html(a: Analysis) -> str:
     rows = [[_Raw(_e(r["code"])), _Raw(_e(r["basis"])), r["value"]] for r in a.codes]
     g = _gov(a)
     if not g.empty:
@@ -393,7 +399,7 @@ def _codes_html(a: Any) -> str:
 _GOV_WORD = {"static": "Rs", "dynamic": "Rd"}
 
 
-def _assumptions(a: Any, info: dict) -> list[str]:
+def _assumptions(a: Analysis, info: dict) -> list[str]:
     notes = [
         "IM = (Rd − Rs)/Rs (eq. 25) with Rd = max |span[j].w_mid| over the whole recorded run and "
         "Rs = max |span[j].w_mid_static| over the same run, the static deflection under the same "
@@ -430,7 +436,7 @@ def _assumptions(a: Any, info: dict) -> list[str]:
     return notes + [f"Case function: {n}" for n in a.case_notes]
 
 
-def _reproduce(info: dict, sweep: Any, a: Any) -> str:
+def _reproduce(info: dict, sweep: SweepReport, a: Analysis) -> str:
     grid = info["grid"]
     years = ",".join(str(y) for y in grid["years"])
     alphas = ",".join(f"{x:g}" for x in grid["alphas"])
@@ -464,7 +470,7 @@ def _reproduce(info: dict, sweep: Any, a: Any) -> str:
     )
 
 
-def _case_list(a: Any, sweep: Any) -> str:
+def _case_list(a: Analysis, sweep: SweepReport) -> str:
     t = a.table[a.table["location"] == "governing"]
     seed_cols = [c for c in t.columns if c.startswith("seed.")]
     rows = [
@@ -486,7 +492,7 @@ white-space:pre-wrap}.warn{color:#a00}
 """
 
 
-def write_report(out_dir: Path, a: Any, sweep: Any, info: dict) -> Path:
+def write_report(out_dir: Path, a: Analysis, sweep: SweepReport, info: dict) -> Path:
     """Figures and ``out_dir/report.html``; returns the report's path."""
     out_dir = Path(out_dir)
     figures = make_figures(a, out_dir)

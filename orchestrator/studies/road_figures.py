@@ -19,10 +19,8 @@ from fmus.road import profile as prof
 from fmus.road.deterioration import Deterioration
 from fmus.road.model import RoadConfig, RoadModel
 from fmus.road.psd import CLASS_LETTERS, CLASS_NAMES, N0_PAPER, PAPER_CLASSES, PowerLawPSD
-from orchestrator.ssp import read_ssv
+from orchestrator.studies.catalogue import ssv
 
-REPO = Path(__file__).resolve().parents[2]
-CALIBRATED_SSV = REPO / "ssp" / "params" / "road_deterioration.ssv"
 SEED = 2001  # one road for every figure: the year-by-year profiles share their phases
 BRIDGE = (0.0, 350.0)
 ALPHAS = (0.0, 0.03, 0.05)
@@ -30,7 +28,7 @@ TABLE2 = {t: 1 for t in range(1, 9)} | {9: 2, 10: 2, 11: 3, 12: 3, 13: 4, 14: 5,
 
 
 def _calibrated() -> Deterioration:
-    p = read_ssv(CALIBRATED_SSV)
+    p = ssv("road_deterioration")
     form = {1: "paper", 2: "hdm"}[int(p["deterioration_form"])]
     return Deterioration(p["iri0"], p["eta"], p["snc"], p["esal0"], form)
 

@@ -2,7 +2,8 @@
 
 A system is written as an SSD under ssp/ (users run and edit it) by a function here; the tests
 call the same functions, so what is shipped is what is checked. The wiring follows
-docs/conventions.md:
+docs/conventions.md; a vehicle is connected as its interface contract says
+(``orchestrator.validate.CONTRACT``, what ``vbi validate --role vehicle`` checks):
 
     Traffic --(slot: active, x, v, y)--> vehicle --(wheel: x, y)--> Road --(r, dr/dx)--> vehicle
     vehicle --(wheel: x, y, Fz, Fy)--> Bridge --(w, dw/dt, dw/dx, v)--> vehicle
@@ -10,34 +11,71 @@ docs/conventions.md:
 
 from __future__ import annotations
 
+import json
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from orchestrator.build import REPO_ROOT
+from fmus.traffic.model import TrafficConfig, TrafficModel, slot_demand
+from fmus.wheelloads.model import WheelLoadsModel, default_geometries
 from orchestrator.compose import SystemBuilder
-from orchestrator.ssp import read_ssv
+from orchestrator.errors import VbiError
+from orchestrator.studies.catalogue import (
+    ADAPTERS,
+    BRIDGE,
+    FIVE_SPANS,
+    ROAD,
+    SLOT_KEYS,
+    TRAFFIC,
+    TYPE_OF_MODEL,
+    TYPES,
+    VERIFICATION_DIR,
+    WHEELLOADS,
+    WHEELS,
+    ssv,
+    vehicle_parameters,
+)
+from orchestrator.studies.edwl import (
+    TYRE_SEEDS,
+    Database,
+    EdwlCase,
+    differing_keys,
+    road_differences,
+    vehicle_defaults,
+)
+from orchestrator.validate import CONTRACT, Need
 
-PARAMS = REPO_ROOT / "ssp" / "params"
-VERIFICATION = REPO_ROOT / "ssp" / "verification"
-BRIDGE = "fmus/bridge/Bridge.py"
-TRAFFIC = "fmus/traffic/Traffic.py"
-ROAD = "fmus/road/Road.py"
-ADAPTERS = {
-    "moving_load": "fmus/vehicles/MovingLoad.py",
-    "quarter_car": "fmus/vehicles/QuarterCar.py",
-    "truck18": "fmus/vehicles/Truck18.py",
-}
-WHEELS = {"quarter_car": 1, "truck18": 4}
-FIVE_SPANS = [55.0, 70.0, 90.0, 80.0, 55.0]
-TYPE_OF = {"truck18": 1, "moving_load": 1, "quarter_car": 2}
 
+def wire_vehicle(
+    b: SystemBuilder, vehicle: str, slot: int, points: Sequence[int], peers: dict[str, str]
+) -> None:
+    """Connect a vehicle FMU to the others as the vehicle contract says.
 
-def ssv(name: str) -> dict[str, Any]:
-    """The parameters of ``ssp/params/<name>.ssv``."""
-    return read_ssv(PARAMS / f"{name}.ssv")
+    ``slot`` is its traffic slot, ``points`` the bridge slot and road point of each of its
+    wheels, ``peers`` the instance of each role present (``{"traffic": "traffic", "bridge":
+    "bridge", "road": "road"}``; a role left out is not wired). Per wheel, each peer in turn:
+    the vehicle's outputs to it, then its outputs to the vehicle.
+    """
+    scalars, fields, _ = CONTRACT["vehicle"]
+
+    def wire(need: Need, mine: str, index: int, roles: dict[str, str]) -> None:
+        for peer in need.wired:
+            role, var = peer.split(".", 1)
+            if role in roles:
+                theirs = f"{roles[role]}.{var.format(index)}"
+                b.connect(*((theirs, mine) if need.causality == "input" else (mine, theirs)))
+
+    for need in scalars:
+        wire(need, f"{vehicle}.{need.name}", slot, peers)
+    for wheel, point in enumerate(points, start=1):
+        for role, instance in peers.items():
+            for causality in ("output", "input"):
+                for need in (n for n in fields if n.causality == causality):
+                    wire(need, f"{vehicle}.{need.name.format(wheel)}", point, {role: instance})
 
 
 @dataclass
@@ -62,7 +100,7 @@ def convoy_system(
     vehicles: list[Vehicle],
     stop: float,
     step: float = 1e-3,
-    spans: list[float] | None = None,
+    spans: Sequence[float] | None = None,
     bridge_parameters: dict[str, Any] | None = None,
     road_parameters: dict[str, Any] | None = None,
     zone: tuple[float, float] | None = None,
@@ -78,28 +116,27 @@ def convoy_system(
     length = sum(spans)
     start = min(v.x0 for v in vehicles) if zone is None else zone[0]
     end = length + 30.0 if zone is None else zone[1]
-    types = [v.vtype or TYPE_OF[v.model] for v in vehicles]
-    counts = {t: types.count(t) for t in (1, 2, 3)}
+    types = [v.vtype or TYPE_OF_MODEL[v.model] for v in vehicles]
+    counts = {t: types.count(t) for t in TYPES}
     # the Traffic FMU numbers slots by type (heavy, light, car); map each vehicle to its slot
     slot_of, next_slot = [], {1: 1, 2: 1 + counts[1], 3: 1 + counts[1] + counts[2]}
     for t in types:
         slot_of.append(next_slot[t])
         next_slot[t] += 1
     n_wheels = sum(v.n_wheels for v in vehicles)
+    convoy = [(t, v.lane, v.speed, v.x0) for t, v in zip(types, vehicles, strict=True)]
     b = SystemBuilder(name, stop, step)
     b.add(
         "traffic",
         TRAFFIC,
         {
             "scenario": "convoy",
-            "convoy": ";".join(
-                f"{t}:{v.lane}:{v.speed!r}:{v.x0!r}" for t, v in zip(types, vehicles, strict=True)
-            ),
+            "convoy": _convoy_text(convoy),
             "bridge_length": length,
             "zone_start": start,
             "zone_end": end,
         },
-        {"n_slots_heavy": counts[1], "n_slots_light": counts[2], "n_slots_car": counts[3]},
+        {k: counts[t] for k, t in zip(SLOT_KEYS, TYPES, strict=True)},
         role="traffic",
     )
     # Document order sets the Gauss–Seidel order inside the vehicle–bridge loop: vehicles
@@ -108,31 +145,44 @@ def convoy_system(
     for k, veh in enumerate(vehicles, start=1):
         structure = {"n_axles": veh.n_axles} if veh.model == "moving_load" else None
         b.add(f"vehicle{k}", ADAPTERS[veh.model], veh.parameters, structure, role="vehicle")
+    peers = {"traffic": "traffic"}
+    if deck:
+        peers["bridge"] = "bridge"
     if road_parameters is not None:
         b.add("road", ROAD, dict(road_parameters), {"n_points": n_wheels}, role="road")
+        peers["road"] = "road"
     if deck:
         bridge_structure = {"n_slots": n_wheels, "spans": spans}
         b.add("bridge", BRIDGE, dict(bridge_parameters or {}), bridge_structure, role="bridge")
-    point = 0
+    point = 1
     for k, (veh, slot) in enumerate(zip(vehicles, slot_of, strict=True), start=1):
-        inst = f"vehicle{k}"
-        for var in ("x", "v", "y", "active"):
-            b.connect(f"traffic.slot[{slot}].{var}", f"{inst}.{var}")
-        for i in range(1, veh.n_wheels + 1):
-            point += 1
-            wheel, slot_of_deck = f"{inst}.wheel[{i}]", f"bridge.slot[{point}]"
-            if deck:
-                for var in ("x", "y", "Fz", "Fy"):
-                    b.connect(f"{wheel}.{var}", f"{slot_of_deck}.{var}")
-                for out, inp in (("w", "deck_w"), ("dwdt", "deck_dwdt"), ("dwdx", "deck_dwdx")):
-                    b.connect(f"{slot_of_deck}.{out}", f"{wheel}.{inp}")
-                b.connect(f"{slot_of_deck}.v", f"{wheel}.deck_v")
-            if road_parameters is not None:
-                b.connect(f"{wheel}.x", f"road.point[{point}].x")
-                b.connect(f"{wheel}.y", f"road.point[{point}].y")
-                b.connect(f"road.point[{point}].r", f"{wheel}.road_r")
-                b.connect(f"road.point[{point}].drdx", f"{wheel}.road_drdx")
+        wire_vehicle(b, f"vehicle{k}", slot, range(point, point + veh.n_wheels), peers)
+        point += veh.n_wheels
     return b
+
+
+def _convoy_text(convoy: Sequence[tuple[int, int, float, float]]) -> str:
+    """The Traffic FMU's ``convoy`` parameter: ``type:lane:speed:x0`` per vehicle."""
+    return ";".join(f"{t}:{lane}:{v!r}:{x0!r}" for t, lane, v, x0 in convoy)
+
+
+def single_vehicle_system(case: EdwlCase) -> SystemBuilder:
+    """The system of one EDWL database run: one vehicle, the road, the bridge (convoy_system)."""
+    x0 = -case.approach
+    x_end = float(case.grid[-1])
+    vehicle = Vehicle(TYPES[case.vtype].model, case.vehicle_parameters(), lane=case.lane,
+                      speed=case.speed, x0=x0, vtype=case.vtype)  # fmt: skip
+    return convoy_system(
+        f"edwl_{case.case_id}",
+        [vehicle],
+        stop=case.stop_time,
+        step=case.step,
+        spans=list(case.spans),
+        bridge_parameters=json.loads(case.bridge),
+        road_parameters=None if case.smooth else json.loads(case.road),
+        zone=(x0 - 1.0, x_end + 1.0),
+        deck=not case.rigid_deck,
+    )
 
 
 # ------------------------------------------------------------------------ verification cases
@@ -145,8 +195,6 @@ def fryba_system(alpha: float = 0.5, n_modes: int = 0) -> SystemBuilder:
     Undamped, as in Frýba's series. The run stops when the force leaves the span, so the
     recorded maximum is the maximum while the load is on the span (the benchmark's definition).
     """
-    import math
-
     params = ssv("bridge_single_25m")
     length = 25.0
     ei, m = params["E"] * params["Iy"], params["m"]
@@ -198,7 +246,7 @@ def yang_yau_system(step: float = 1e-3, speed_kmh: float = 100.0) -> SystemBuild
     )
 
 
-def write_verification_systems(folder: Path = VERIFICATION) -> list[Path]:
+def write_verification_systems(folder: Path = VERIFICATION_DIR) -> list[Path]:
     """Write the shipped verification SSDs into ``folder``."""
     return [
         fryba_system(0.5).write(folder / "fryba_moving_force.ssd"),
@@ -214,14 +262,9 @@ def write_verification_systems(folder: Path = VERIFICATION) -> list[Path]:
 # Both also feed a WheelLoads with static loads only, or its Fz_static outputs, to a second
 # Bridge ``bridge_static`` (one mode: only its exact static solution is used) whose
 # span[j].w_mid_static is Rs(t), the static response to the static wheel loads.
-WHEELLOADS = "fmus/wheelloads/WheelLoads.py"
-SCENARIOS = {"smooth": 0.07, "median": 0.15, "busy": 0.30}
 #: modelled zone: vehicles start 150 m before the deck (4 s at the top speed) and leave it
 #: when a truck's rear axle is 5 m past the end; the CA itself runs the whole 2362.5 m ring
 TRAFFIC_ZONE = (-150.0, 360.0)
-SLOT_KEYS = ("n_slots_heavy", "n_slots_light", "n_slots_car")
-VEHICLE_OF_TYPE = {1: ("truck18", "truck18"), 2: ("quarter_car", "light_truck"),
-                   3: ("quarter_car", "sedan")}  # fmt: skip
 
 
 def traffic_record_patterns() -> list[str]:
@@ -251,10 +294,6 @@ def traffic_slots(parameters: dict[str, Any], stop: float, sample: float = 0.01)
     type (and 10 %) covers a vehicle entering in the step another leaves (a slot let go is
     free only from the next update) and the instants between samples.
     """
-    import math
-
-    from fmus.traffic.model import TrafficConfig, slot_demand
-
     cfg = TrafficConfig.from_parameters(dict(parameters))
     most = slot_demand(cfg, stop, sample)
     return {k: n + 1 + math.ceil(0.1 * n) for k, n in zip(SLOT_KEYS, most, strict=True)}
@@ -267,7 +306,7 @@ def traffic_system(
     seed: int,
     path: str,
     road: dict[str, Any],
-    database: Path | None,
+    database: Database | None,
     scale: float = 1.0,
     stop: float,
     step: float,
@@ -283,8 +322,8 @@ def traffic_system(
     ----------
     path : "coupled" | "edwl"
         Every vehicle its own FMU through road and bridge, or the WheelLoads FMU with the EDWL
-        ``database`` (built by ``orchestrator.studies.edwl.build_database`` for this road's
-        seed) scaled by ``scale`` (sqrt(phi_t / phi_ref)).
+        ``database`` (built by ``orchestrator.studies.edwl_build.build_database`` for this
+        road's seed) scaled by ``scale`` (sqrt(phi_t / phi_ref)).
     road : dict
         Road FMU parameters (coupled path; for the EDWL path they must agree with the
         database's road in everything but the roughness level).
@@ -313,14 +352,14 @@ def convoy_traffic_system(
     *,
     path: str,
     road: dict[str, Any],
-    database: Path | None,
+    database: Database | None,
     scale: float = 1.0,
     stop: float,
     step: float,
     zone: tuple[float, float] = TRAFFIC_ZONE,
     tyre_seeds: tuple[int, ...] | None = None,
     bridge_parameters: dict[str, Any] | None = None,
-    spans: list[float] | None = None,
+    spans: Sequence[float] | None = None,
 ) -> SystemBuilder:
     """Listed vehicles (type, lane, speed m/s, x0 m) through the traffic-bridge wiring.
 
@@ -329,13 +368,13 @@ def convoy_traffic_system(
     """
     traffic = {
         "scenario": "convoy",
-        "convoy": ";".join(f"{t}:{lane}:{v!r}:{x0!r}" for t, lane, v, x0 in convoy),
+        "convoy": _convoy_text(convoy),
         "bridge_length": sum(spans or FIVE_SPANS),
         "zone_start": float(zone[0]),
         "zone_end": float(zone[1]),
     }
     types = [int(c[0]) for c in convoy]
-    slots = {k: types.count(t) for k, t in zip(SLOT_KEYS, (1, 2, 3), strict=True)}
+    slots = {k: types.count(t) for k, t in zip(SLOT_KEYS, TYPES, strict=True)}
     return _traffic_bridge_system(name, traffic, slots, path=path, road=road, database=database,
                                   scale=scale, stop=stop, step=step, tyre_seeds=tyre_seeds,
                                   bridge_parameters=bridge_parameters, spans=spans)  # fmt: skip
@@ -348,42 +387,38 @@ def _traffic_bridge_system(
     *,
     path: str,
     road: dict[str, Any],
-    database: Path | None,
+    database: Database | None,
     scale: float,
     stop: float,
     step: float,
     tyre_seeds: tuple[int, ...] | None,
     bridge_parameters: dict[str, Any] | None,
-    spans: list[float] | None = None,
+    spans: Sequence[float] | None = None,
 ) -> SystemBuilder:
-    from orchestrator.errors import VbiError
-    from orchestrator.studies import edwl
-
     if path not in ("coupled", "edwl"):
         raise VbiError(f"traffic system {name}: path = {path!r} must be 'coupled' or 'edwl'")
     spans = list(spans or FIVE_SPANS)
     bridge = dict(ssv("bridge_5span") if bridge_parameters is None else bridge_parameters)
     slots = {k: int(n_slots.get(k, 0)) for k in SLOT_KEYS}
-    types = [t for t, k in zip((1, 2, 3), SLOT_KEYS, strict=True) for _ in range(slots[k])]
-    wheels = edwl.vehicle_defaults()
+    types = [t for t, k in zip(TYPES, SLOT_KEYS, strict=True) for _ in range(slots[k])]
+    wheels = vehicle_defaults()
     n_wheels = sum(wheels[t].n_wheels for t in types)
     if n_wheels == 0:
         raise VbiError(f"traffic system {name}: no slots ({slots})")
-    table = None
     if path == "edwl" and database is None:
         raise VbiError(f"traffic system {name}: the EDWL path needs a database")
     if database is not None:
         # the coupled path takes the database's tyre seeds, so both paths see the same trucks
-        table = edwl.load_database(database)
-        differ = edwl.road_differences(table.meta["road"], road)
+        differ = road_differences(database.road, road)
         if differ:
             raise VbiError(f"traffic system {name}: road differs from the database's "
-                           f"{database} in {differ} (only the roughness may differ)")  # fmt: skip
-        if table.meta["spans"] != spans or edwl.differing_keys(table.meta["bridge"], bridge):
+                           f"{database.path} in {differ} (only the roughness may "
+                           "differ)")  # fmt: skip
+        if database.meta["spans"] != spans or differing_keys(database.meta["bridge"], bridge):
             raise VbiError(f"traffic system {name}: bridge differs from the one the database "
-                           f"{database} was built on")  # fmt: skip
+                           f"{database.path} was built on")  # fmt: skip
     if tyre_seeds is None:
-        tyre_seeds = tuple(table.meta["tyre_seeds"]) if table is not None else edwl.TYRE_SEEDS
+        tyre_seeds = tuple(database.meta["tyre_seeds"]) if database is not None else TYRE_SEEDS
 
     b = SystemBuilder(name, stop, step)
     traffic = {"bridge_length": sum(spans), **traffic}
@@ -393,44 +428,28 @@ def _traffic_bridge_system(
     start = _traffic_start(traffic, slots)
     static_bridge = {**bridge, **_initial_deck_loads(start, None, 1.0), "n_modes_max": 1}
     if path == "edwl":
-        bridge = {**bridge, **_initial_deck_loads(start, table, scale)}
+        bridge = {**bridge, **_initial_deck_loads(start, database, scale)}
     else:
         bridge = {**bridge, **{k: v for k, v in static_bridge.items() if k != "n_modes_max"}}
     if path == "coupled":
         # document order = Gauss-Seidel order in the loop: vehicles, road, bridge (as in
         # convoy_system, so a database run and a coupled traffic run step alike)
         for k, t in enumerate(types, start=1):
-            model, params_name = VEHICLE_OF_TYPE[t]
-            params = ssv(params_name)
-            if model == "truck18":
+            params = vehicle_parameters(t)
+            if TYPES[t].model == "truck18":
                 params["seed"] = int(tyre_seeds[k % len(tyre_seeds)])
-            b.add(f"vehicle{k}", ADAPTERS[model], params, role="vehicle")
+            b.add(f"vehicle{k}", ADAPTERS[TYPES[t].model], params, role="vehicle")
         b.add("road", ROAD, dict(road), {"n_points": n_wheels}, role="road")
         b.add("bridge", BRIDGE, bridge, bridge_structure, role="bridge")
-        wheel = 0
+        peers = {"traffic": "traffic", "bridge": "bridge", "road": "road"}
+        point = 1
         for k, t in enumerate(types, start=1):
-            inst = f"vehicle{k}"
-            for var in ("x", "v", "y", "active"):
-                b.connect(f"traffic.slot[{k}].{var}", f"{inst}.{var}")
-            for i in range(1, wheels[t].n_wheels + 1):
-                wheel += 1
-                w, deck, point = (
-                    f"{inst}.wheel[{i}]",
-                    f"bridge.slot[{wheel}]",
-                    f"road.point[{wheel}]",
-                )
-                for var in ("x", "y", "Fz", "Fy"):
-                    b.connect(f"{w}.{var}", f"{deck}.{var}")
-                for out, inp in (("w", "deck_w"), ("dwdt", "deck_dwdt"), ("dwdx", "deck_dwdx"),
-                                 ("v", "deck_v")):  # fmt: skip
-                    b.connect(f"{deck}.{out}", f"{w}.{inp}")
-                b.connect(f"{w}.x", f"{point}.x")
-                b.connect(f"{w}.y", f"{point}.y")
-                b.connect(f"{point}.r", f"{w}.road_r")
-                b.connect(f"{point}.drdx", f"{w}.road_drdx")
+            n = wheels[t].n_wheels
+            wire_vehicle(b, f"vehicle{k}", k, range(point, point + n), peers)
+            point += n
         b.add("wheelloads", WHEELLOADS, {"database": ""}, slots)
     else:
-        parameters = {"database": str(Path(database).resolve()), "scale": float(scale)}
+        parameters = {"database": str(database.path.resolve()), "scale": float(scale)}
         b.add("wheelloads", WHEELLOADS, parameters, slots)
         b.add("bridge", BRIDGE, bridge, bridge_structure, role="bridge")
     for k in range(1, len(types) + 1):
@@ -448,15 +467,15 @@ def _traffic_bridge_system(
     return b
 
 
-def _traffic_start(traffic: dict[str, Any], slots: dict[str, int]) -> Any:
+def _traffic_start(traffic: dict[str, Any], slots: dict[str, int]) -> TrafficModel:
     """The Traffic FMU's model at t = 0 (the same config, so the same vehicles in the slots)."""
-    from fmus.traffic.model import TrafficConfig, TrafficModel
-
     cfg = TrafficConfig.from_parameters(dict(traffic))
     return TrafficModel(cfg, tuple(int(slots[k]) for k in SLOT_KEYS))
 
 
-def _initial_deck_loads(start: Any, table: Any, scale: float) -> dict[str, Any]:
+def _initial_deck_loads(
+    start: TrafficModel, database: Database | None, scale: float
+) -> dict[str, Any]:
     """Start values that put the dynamic bridge in static equilibrium under the t = 0 loads.
 
     The CA starts with vehicles already on the deck; a deck at rest under suddenly applied
@@ -466,8 +485,7 @@ def _initial_deck_loads(start: Any, table: Any, scale: float) -> dict[str, Any]:
     FMUs use, bound as the bridge's input start values, with ``start_static``. Coupled
     vehicles start on their static equilibrium, so their t = 0 loads are the static ones.
     """
-    from fmus.wheelloads.model import WheelLoadsModel, default_geometries
-
+    table = None if database is None else database.table
     counts = start.slots.n_slots
     loads = WheelLoadsModel(counts, default_geometries(), table, scale=scale).evaluate(
         start.active, start.x, start.v, start.y

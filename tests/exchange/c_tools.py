@@ -16,7 +16,8 @@ from pathlib import Path
 
 import fmpy
 
-from orchestrator.build import REPO_ROOT
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
 
 HERE = Path(__file__).resolve().parent
 C_FMUS = HERE / "c_fmus"

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import subprocess
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,12 +20,13 @@ from fmpy.validation import validate_fmu
 from test_foreign_fmus import exact_x2
 
 from fmus.examples.oscillator_model import MassSpringDamper
-from orchestrator.build import REPO_ROOT
 from orchestrator.errors import VbiError
 from orchestrator.export import export_fmu
 from orchestrator.master import CoSimulation, MasterOptions
 from orchestrator.record import MemoryRecorder
 from orchestrator.ssp import read_system
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 SSD = REPO_ROOT / "ssp" / "examples" / "two_mass.ssd"
 STEP, STOP = 1e-3, 2.0

@@ -8,17 +8,20 @@ against our pythonfmu QuarterCar.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from c_tools import build_c_fmu, gcc
 from fmpy.validation import validate_fmu
 
-from orchestrator.build import REPO_ROOT
 from orchestrator.errors import VbiError
 from orchestrator.fmu import FmuDescription, FmuInstance
 from orchestrator.master import CoSimulation, MasterOptions
 from orchestrator.record import MemoryRecorder
 from orchestrator.ssp import read_system
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 pytest.importorskip("pythonfmu3")
 try:

@@ -7,6 +7,8 @@ monolithic ODE solve of the same equations (scipy), or our own pythonfmu FMU in 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from c_tools import build_c_fmu, gcc
@@ -14,11 +16,12 @@ from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from orchestrator.build import REPO_ROOT
 from orchestrator.errors import VbiError
 from orchestrator.master import CoSimulation, MasterOptions
 from orchestrator.record import MemoryRecorder
 from orchestrator.ssp import read_system
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 try:
     gcc()

@@ -239,17 +239,14 @@ def test_single_vehicle_system_in_libcosim_matches_our_master(tmp_path):
     fmpy.ssp cannot run this system: its set_value has no String parameters (the Traffic FMU's
     convoy and the Bridge's supports are Strings), see docs/ssp.md.
     """
-    from orchestrator.master import CoSimulation, MasterOptions
-    from orchestrator.record import MemoryRecorder
+    from orchestrator.simulate import simulate
     from orchestrator.studies.systems import yang_yau_system
 
     system = yang_yau_system().system()
     h, stop = 1e-3, system.stop_time
     ssp = write_ssp(system, tmp_path / "yang_yau.ssp")
     theirs = -np.min(run_libcosim(ssp, stop, h, ("bridge.span[1].w_mid",))["bridge.span[1].w_mid"])
-    rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=h, stop=stop)).run(["bridge.span[1].w_mid"], rec)
-    ours = -np.min(rec.data["bridge.span[1].w_mid"])
+    ours = -np.min(simulate(system, ["bridge.span[1].w_mid"], step=h)["bridge.span[1].w_mid"])
     print(f"max mid-span deflection: libcosim {theirs * 1e3:.4f} mm, ours {ours * 1e3:.4f} mm")
     assert theirs == pytest.approx(ours, rel=2e-3)
     assert theirs == pytest.approx(2.407e-3, rel=5e-3)

@@ -7,13 +7,15 @@ system, and FMUs broken on purpose (a missing variable, a wrong unit, an invalid
 from __future__ import annotations
 
 import zipfile
+from pathlib import Path
 
 import pytest
 from c_tools import build_c_fmu, gcc
 
-from orchestrator.build import REPO_ROOT
 from orchestrator.errors import VbiError
 from orchestrator.validate import detect_role, validate_path
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 try:
     gcc()

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.build import REPO_ROOT
 from orchestrator.cli import main
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 CONNECTOR = '<ssd:Connector name="{n}" kind="{k}"><ssc:{t}{u}/></ssd:Connector>'
 

@@ -2,7 +2,7 @@
 
 ``orchestrator.studies.edwl_direct`` steps the physics the FMU adapters build, in process, in
 the master's Gauss–Seidel order; the reference is the same case through the built FMUs and
-``orchestrator.master`` (``edwl._run_fmu``). On a smooth road the truck's loads agree to
+``orchestrator.master`` (``edwl_build.run_fmu``). On a smooth road the truck's loads agree to
 round-off (measured 4e-16 of the peak); on a rough road to 5e-5 of the peak (measured: Fz
 3.9e-6, Fy 2.5e-5 for the truck, Fz 6e-7 for the car): the master's initial exchange first
 places the vehicle on the road values at the Road FMU's start-value positions, and the truck's
@@ -22,9 +22,11 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import VbiError
-from orchestrator.studies import edwl
+from orchestrator.studies.catalogue import ssv
+from orchestrator.studies.edwl import DatabaseGrid, EdwlCase
+from orchestrator.studies.edwl_build import run_edwl_case, run_fmu
 from orchestrator.studies.edwl_direct import physics_of, run_direct
-from orchestrator.studies.systems import ssv
+from orchestrator.studies.systems import single_vehicle_system
 
 ROAD = {"seed": 7, "roughness_mode": 2, "phi_n0_given": 32e-6}  # class B
 BRIDGE = {k: v for k, v in ssv("bridge_5span").items() if k != "supports"}
@@ -32,11 +34,11 @@ SPANS = (20.0, 25.0)
 AGREE = 5e-5  # of the peak value, see the module docstring
 
 
-def short_case(vtype: int, smooth: bool = False, coupled: bool = True) -> edwl.EdwlCase:
-    cases = edwl.plan(ROAD, speeds=(25.0,), lanes=(2,), types=(vtype,), tyre_seeds=(102,),
-                      spans=SPANS, bridge=BRIDGE, approach=10.0,
-                      coupled_types=(vtype,) if coupled else ())  # fmt: skip
-    return next(c for c in cases if c.smooth == smooth)
+def short_case(vtype: int, smooth: bool = False, coupled: bool = True) -> EdwlCase:
+    grid = DatabaseGrid(speeds=(25.0,), lanes=(2,), types=(vtype,), tyre_seeds=(102,),
+                        spans=SPANS, bridge=BRIDGE, approach=10.0,
+                        coupled_types=(vtype,) if coupled else ())  # fmt: skip
+    return next(c for c in grid.cases(ROAD) if c.smooth == smooth)
 
 
 @pytest.mark.slow
@@ -47,7 +49,7 @@ def short_case(vtype: int, smooth: bool = False, coupled: bool = True) -> edwl.E
 def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth, coupled):
     case = short_case(vtype, smooth, coupled)
     assert case.rigid_deck is not coupled
-    direct, fmu = run_direct(case), edwl._run_fmu(case)
+    direct, fmu = run_direct(case), run_fmu(case)
     assert direct["steps"] == fmu["steps"] > 2000
     np.testing.assert_allclose(direct["x"], fmu["x"], rtol=0, atol=1e-10)
     for key in ("Fz", "Fy", "w_mid") if coupled else ("Fz", "Fy"):
@@ -72,7 +74,7 @@ def test_a_rigid_deck_changes_the_cars_loads_by_about_one_per_cent():
     """The quarter cars' database runs leave the bridge out (edwl.COUPLED_TYPES): what that
     costs in their loads, on the short bridge (on the 5-span study bridge: 0.96-1.96 % rms of
     the dynamic load, docs/traffic_on_bridge.md section 3)."""
-    coupled, rigid = (edwl.run_edwl_case(short_case(3, coupled=c)) for c in (True, False))
+    coupled, rigid = (run_edwl_case(short_case(3, coupled=c)) for c in (True, False))
     grid = short_case(3).grid
     on = (grid > 0.0) & (grid < sum(SPANS))
     a, b = np.asarray(coupled["dFz"])[:, on], np.asarray(rigid["dFz"])[:, on]
@@ -85,8 +87,8 @@ def test_a_rigid_deck_changes_the_cars_loads_by_about_one_per_cent():
 @pytest.mark.slow
 def test_both_engines_give_one_case_result():
     case = short_case(3)
-    a = edwl.run_edwl_case(case)
-    b = edwl.run_edwl_case(dataclasses.replace(case, engine="fmu"))
+    a = run_edwl_case(case)
+    b = run_edwl_case(dataclasses.replace(case, engine="fmu"))
     scale = np.max(np.abs(b["dFz"]))
     assert np.max(np.abs(a["dFz"] - b["dFz"])) < AGREE * scale
     assert a["w_mid_max_abs"] == pytest.approx(b["w_mid_max_abs"], rel=AGREE)
@@ -107,7 +109,7 @@ def test_physics_of_names_a_bad_parameter_and_a_bad_value():
 
 def test_an_unknown_engine_is_refused():
     with pytest.raises(VbiError, match="engine 'fast' is not one of"):
-        edwl.plan(ROAD, speeds=(25.0,), engine="fast")
+        DatabaseGrid(speeds=(25.0,)).cases(ROAD, engine="fast")
 
 
 def test_the_command_line_offers_both_engines(capsys):
@@ -121,17 +123,17 @@ def test_the_command_line_offers_both_engines(capsys):
 
 
 def test_the_quarter_cars_run_over_a_rigid_deck_unless_asked_otherwise():
-    rigid = {c.vtype: c.rigid_deck for c in edwl.plan(ROAD, speeds=(25.0,), lanes=(1,))}
+    rigid = {c.vtype: c.rigid_deck for c in DatabaseGrid(speeds=(25.0,), lanes=(1,)).cases(ROAD)}
     assert rigid == {1: False, 2: True, 3: True}
-    coupled = edwl.plan(ROAD, speeds=(25.0,), lanes=(1,), coupled_types=(1, 2, 3))
+    coupled = DatabaseGrid(speeds=(25.0,), lanes=(1,), coupled_types=(1, 2, 3)).cases(ROAD)
     assert not any(c.rigid_deck for c in coupled)
-    builder = edwl.single_vehicle_system(next(c for c in coupled if c.vtype == 3))
+    builder = single_vehicle_system(next(c for c in coupled if c.vtype == 3))
     assert "bridge" in builder.components
-    builder = edwl.single_vehicle_system(next(c for c in edwl.plan(ROAD, speeds=(25.0,)) if
-                                              c.vtype == 3))  # fmt: skip
+    default = DatabaseGrid(speeds=(25.0,)).cases(ROAD)
+    builder = single_vehicle_system(next(c for c in default if c.vtype == 3))
     assert "bridge" not in builder.components and "road" in builder.components
     with pytest.raises(VbiError, match=r"coupled_types \(4,\) must be among 1, 2, 3"):
-        edwl.plan(ROAD, speeds=(25.0,), coupled_types=(4,))
+        DatabaseGrid(speeds=(25.0,), coupled_types=(4,))
 
 
 @pytest.mark.parametrize(

@@ -21,10 +21,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
+from orchestrator.simulate import simulate
+from orchestrator.studies.catalogue import FIVE_SPANS
 from orchestrator.studies.systems import (
-    FIVE_SPANS,
     traffic_parameters,
     traffic_record_patterns,
     traffic_slots,
@@ -45,12 +44,8 @@ def run(path: str, database, road) -> dict[str, np.ndarray]:
     builder = traffic_system(f"free_{path}", rho=0.07, seed=3, path=path, road=road,
                              database=database, stop=STOP, step=step, n_slots=slots,
                              traffic_overrides=overrides)  # fmt: skip
-    rec = MemoryRecorder()
-    CoSimulation(builder.system(), MasterOptions(step=step, stop=STOP)).run(
-        traffic_record_patterns(), rec
-    )
-    t = np.array(rec.times)
-    return {k: np.asarray(v)[t >= T_FROM - 1e-12] for k, v in rec.data.items()}
+    run = simulate(builder, traffic_record_patterns())
+    return {k: v[run.times >= T_FROM - 1e-12] for k, v in run.data.items()}
 
 
 def test_edwl_max_deflections_match_coupled_free_traffic(one_speed_database):

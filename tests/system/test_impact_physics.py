@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
+from orchestrator.simulate import simulate
+from orchestrator.studies.catalogue import ssv
 from orchestrator.studies.impact import impact_factor
-from orchestrator.studies.systems import Vehicle, convoy_system, ssv
+from orchestrator.studies.systems import Vehicle, convoy_system
 
 LENGTH = 25.0
 
@@ -28,13 +28,10 @@ def sedan_im(speed: float, road: dict | None, step: float = 1e-3) -> float:
         "sedan_im", [vehicle], stop=stop, step=step, spans=[LENGTH], bridge_parameters=beam,
         road_parameters=road, zone=(x0, LENGTH + 1.0),
     )  # fmt: skip
-    rec = MemoryRecorder()
-    CoSimulation(builder.system(), MasterOptions(step=step, stop=stop)).run(
-        ["bridge.span[1].w_mid"], rec
-    )
+    w_mid = simulate(builder, ["bridge.span[1].w_mid"])["bridge.span[1].w_mid"]
     weight = (car["ms"] + car["mu"]) * 9.81
     rs = weight * LENGTH**3 / (48 * beam["E"] * beam["Iy"])
-    return impact_factor(float(np.max(np.abs(rec.data["bridge.span[1].w_mid"]))), rs)
+    return impact_factor(float(np.max(np.abs(w_mid))), rs)
 
 
 def test_impact_factor_tends_to_zero_for_a_slow_vehicle_on_a_smooth_road():

@@ -6,14 +6,17 @@ of the coupled 4-state system is the coupling error of the master alone.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from orchestrator.build import REPO_ROOT
 from orchestrator.master import CoSimulation, MasterOptions
 from orchestrator.record import MemoryRecorder
 from orchestrator.ssp import read_system
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 SSD = REPO_ROOT / "ssp" / "examples" / "two_mass.ssd"
 STOP = 2.0

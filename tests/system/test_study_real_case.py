@@ -23,9 +23,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.studies import edwl
+from orchestrator.studies import cases, edwl
 from orchestrator.studies.cases import run_case
-from orchestrator.studies.study import CaseSpec
+from orchestrator.studies.grid import CaseSpec
 
 pytestmark = pytest.mark.slow
 
@@ -44,7 +44,7 @@ def vbi_study(out: Path, *args: str, cache: Path) -> subprocess.CompletedProcess
 def edwl_study(tmp_path_factory: pytest.TempPathFactory, one_speed_database) -> tuple[Path, Path]:
     """The study on the session's one-speed database (the study would build the same)."""
     out = tmp_path_factory.mktemp("real-study") / "study"
-    cache = one_speed_database[0].parent
+    cache = one_speed_database[0].path.parent
     options = [a for k, v in OPTIONS.items() for a in ("--option", f"{k}={json.dumps(v)}")]
     done = vbi_study(out, "--years", "1,20", "--workers", "2", *options, cache=cache)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -82,8 +82,6 @@ def test_lift_off_marks_year_20_and_not_year_1(edwl_study):
 
 def test_dask_numbers_equal_a_serial_call_of_the_case_function(edwl_study, tmp_path, monkeypatch):
     out, cache = edwl_study
-    from orchestrator.studies import cases
-
     monkeypatch.setattr(cases, "CACHE", cache)  # the database the study built
     record = json.loads(next((out / "cases").glob("y01-*.json")).read_text())
     spec = CaseSpec.from_dict(record["case"])

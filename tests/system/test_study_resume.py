@@ -23,13 +23,9 @@ import pytest
 
 from orchestrator.errors import VbiError
 from orchestrator.studies import impact
-from orchestrator.studies.study import (
-    CaseSpec,
-    StudyGrid,
-    configure_parser,
-    run_command,
-    run_study,
-)
+from orchestrator.studies.commands import configure_study
+from orchestrator.studies.grid import CaseSpec, StudyGrid
+from orchestrator.studies.study import run_command, run_study
 from orchestrator.sweep import case_path
 
 HERE = Path(__file__).resolve().parent
@@ -184,7 +180,7 @@ def test_one_corrupted_case_is_reported_and_only_it_recomputed(tmp_path):
 
 def test_cli_reports_the_damaged_case(tmp_path, capsys):
     parser = argparse.ArgumentParser()
-    configure_parser(parser)
+    configure_study(parser)
     argv = [
         "--out",
         str(tmp_path / "c"),

@@ -24,13 +24,12 @@ import pycba
 import pytest
 
 from fmus.wheelloads.model import EdwlTable, default_geometries
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
-from orchestrator.studies import edwl
+from orchestrator.simulate import simulate
+from orchestrator.studies.catalogue import FIVE_SPANS, ssv
+from orchestrator.studies.edwl import Database, DatabaseGrid
+from orchestrator.studies.edwl_build import build_database, run_edwl_case
 from orchestrator.studies.systems import (
-    FIVE_SPANS,
     convoy_traffic_system,
-    ssv,
     traffic_parameters,
     traffic_record_patterns,
     traffic_slots,
@@ -43,12 +42,9 @@ SHORT_BRIDGE = {k: v for k, v in ssv("bridge_5span").items() if k != "supports"}
 ROAD = {"seed": 2, "roughness_mode": 2, "phi_n0_given": 5e-6}
 
 
-def run(builder, record, step=None):
-    system = builder.system()
-    rec = MemoryRecorder()
-    options = MasterOptions(step=step or system.step_size, stop=system.stop_time)
-    CoSimulation(system, options).run(record, rec)
-    return np.array(rec.times), rec.data
+def run(builder, record):
+    result = simulate(builder, record)
+    return result.times, result.data
 
 
 def synthetic_database(path, spans, bridge, road, zero=False, seed=5):
@@ -67,23 +63,24 @@ def synthetic_database(path, spans, bridge, road, zero=False, seed=5):
     meta = {"road": road, "bridge": bridge, "spans": list(spans), "tyre_seeds": [101, 102]}
     table = EdwlTable(x, np.array([10.0, 30.0]), np.array([-1.875, 1.875]), **arrays,
                       s_path=s_path, geometry=g, meta=meta)  # fmt: skip
-    return table.save(path)
+    return Database(table.save(path), table)
 
 
 # ------------------------------------------------------------------------ single vehicle
+SHORT_GRID = DatabaseGrid(speeds=(25.0,), lanes=(1,), types=(1, 2), tyre_seeds=(101,),
+                          spans=tuple(SHORT), bridge=SHORT_BRIDGE)  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def short_database(tmp_path_factory):
     out = tmp_path_factory.mktemp("edwl") / "short.npz"
-    return edwl.build_database(out, ROAD, speeds=(25.0,), lanes=(1,), types=(1, 2),
-                               tyre_seeds=(101,), serial=True, spans=tuple(SHORT),
-                               bridge=SHORT_BRIDGE)  # fmt: skip
+    return build_database(out, ROAD, SHORT_GRID, serial=True)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("vtype", [1, 2])
 def test_single_vehicle_edwl_reproduces_its_coupled_run(short_database, vtype):
-    table = edwl.load_database(short_database)
-    approach = table.meta["approach_m"][f"t{vtype}-l1-v25-e0"]
+    approach = short_database.meta["approach_m"][f"t{vtype}-l1-v25-e0"]
     stop = (approach + sum(SHORT) + 6.0) / 25.0
     record = traffic_record_patterns()
     out = {}
@@ -248,11 +245,11 @@ def test_roughness_scaling_of_the_database():
     loads = {}
     for phi in (phi_a, phi_c):
         road = {"seed": 1, "roughness_mode": 2, "phi_n0_given": phi}
-        for case in edwl.plan(road, speeds=(30.0,), lanes=(1,), tyre_seeds=(101,)):
+        for case in DatabaseGrid(speeds=(30.0,), lanes=(1,), tyre_seeds=(101,)).cases(road):
             if case.smooth and phi != phi_a:
                 continue
-            loads[(phi, case.vtype, case.smooth)] = np.asarray(edwl.run_edwl_case(case)["dFz"])
-    grid = edwl.plan(ROAD, speeds=(30.0,), lanes=(1,), types=(1,))[0].grid
+            loads[(phi, case.vtype, case.smooth)] = np.asarray(run_edwl_case(case)["dFz"])
+    grid = DatabaseGrid(speeds=(30.0,), lanes=(1,), types=(1,)).cases(ROAD)[0].grid
     on = (grid > 0.0) & (grid < sum(FIVE_SPANS))
     errors = {}
     for vtype in (1, 2, 3):
@@ -280,21 +277,22 @@ def test_roughness_scaling_of_the_database():
 def test_build_database_returns_at_once_when_it_exists(short_database):
     import time
 
-    stamp = short_database.stat().st_mtime_ns
+    path = short_database.path
+    stamp = path.stat().st_mtime_ns
     t0 = time.perf_counter()
-    again = edwl.build_database(short_database, ROAD, speeds=(25.0,), lanes=(1,), types=(1, 2),
-                                tyre_seeds=(101,), serial=True, spans=tuple(SHORT),
-                                bridge=SHORT_BRIDGE)  # fmt: skip
-    assert again == short_database and short_database.stat().st_mtime_ns == stamp
+    again = build_database(path, ROAD, SHORT_GRID, serial=True)
+    assert again.path == path and path.stat().st_mtime_ns == stamp
     assert time.perf_counter() - t0 < 5.0
-    table = edwl.load_database(short_database)
-    assert table.meta["speeds"] == [25.0] and table.meta["smooth_types"] == [1]
+    database = Database.load(path)
+    assert database.meta["speeds"] == [25.0] and database.meta["smooth_types"] == [1]
+    assert database.grid == SHORT_GRID
+    table = database.table
     assert np.abs(table.dfz0[1]).max() > 0 and np.all(table.dfz0[2] == 0)
     # another roughness of the same road is the same database, rescaled
     rougher = {**ROAD, "phi_n0_given": 20e-6}
-    assert edwl.scale_for(rougher, table) == pytest.approx(2.0, rel=1e-12)
+    assert database.scale_for(rougher) == pytest.approx(2.0, rel=1e-12)
     with pytest.raises(Exception, match="road differs from the database's in"):
-        edwl.scale_for({**ROAD, "seed": 9}, table)
+        database.scale_for({**ROAD, "seed": 9})
 
 
 def test_cli_writes_a_traffic_system_that_vbi_run_runs(tmp_path):
@@ -304,7 +302,7 @@ def test_cli_writes_a_traffic_system_that_vbi_run_runs(tmp_path):
 
     db = synthetic_database(tmp_path / "db.npz", FIVE_SPANS, ssv("bridge_5span"), ROAD)
     ssd = tmp_path / "sys" / "busy.ssd"
-    args = ["system", "traffic", "--scenario", "busy", "--path", "edwl", "--database", str(db),
+    args = ["system", "traffic", "--scenario", "busy", "--path", "edwl", "--database", str(db.path),
             "--road-seed", "2", "--phi", "2e-5", "--stop", "0.5", "--out", str(ssd)]  # fmt: skip
     assert main(args) == 0
     assert ssd.is_file() and ssd.with_suffix(".ssv").is_file()

@@ -12,27 +12,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
-from orchestrator.studies.systems import FRYBA_LOAD, crawl_system, fryba_system, ssv
+from orchestrator.simulate import simulate
+from orchestrator.studies.catalogue import ssv
+from orchestrator.studies.systems import FRYBA_LOAD, crawl_system, fryba_system
 
 FRYBA_DAF = {0.1: 1.097, 0.2: 1.065, 0.5: 1.705, 0.62: 1.732, 1.0: 1.548}
-
-
-def run(builder, record):
-    system = builder.system()
-    rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=system.step_size, stop=system.stop_time)).run(
-        record, rec
-    )
-    return rec.data
 
 
 @pytest.mark.parametrize("alpha", sorted(FRYBA_DAF))
 def test_fryba_moving_force_daf(alpha):
     p = ssv("bridge_single_25m")
     static = FRYBA_LOAD * 25.0**3 / (48 * p["E"] * p["Iy"])
-    data = run(fryba_system(alpha), ["bridge.span[1].w_mid"])
+    data = simulate(fryba_system(alpha), ["bridge.span[1].w_mid"])
     daf = np.max(-data["bridge.span[1].w_mid"]) / static
     print(f"alpha {alpha}: DAF {daf:.4f} vs {FRYBA_DAF[alpha]}")
     assert daf == pytest.approx(FRYBA_DAF[alpha], rel=5e-3)
@@ -41,7 +32,7 @@ def test_fryba_moving_force_daf(alpha):
 @pytest.mark.slow
 def test_crawling_force_reproduces_static_solution_on_five_spans():
     names = [f"bridge.span[{j}].w_mid" for j in range(1, 6)]
-    data = run(crawl_system(), names + [n + "_static" for n in names])
+    data = simulate(crawl_system(), names + [n + "_static" for n in names])
     for name in names:
         dynamic, static = data[name], data[name + "_static"]
         error = np.max(np.abs(dynamic - static)) / np.max(np.abs(static))

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
-from orchestrator.studies.systems import ssv, yang_yau_system
+from orchestrator.simulate import simulate
+from orchestrator.studies.catalogue import ssv
+from orchestrator.studies.systems import yang_yau_system
 
 SPEED = 100 / 3.6
 LENGTH = 25.0
@@ -57,12 +57,8 @@ def monolithic_max_deflection(n_modes: int = 12) -> float:
 
 
 def cosim_max_deflection(step: float) -> float:
-    system = yang_yau_system(step=step).system()
-    rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=step, stop=system.stop_time)).run(
-        ["bridge.span[1].w_mid"], rec
-    )
-    return float(np.max(-rec.data["bridge.span[1].w_mid"]))
+    run = simulate(yang_yau_system(step=step), ["bridge.span[1].w_mid"])
+    return float(np.max(-run["bridge.span[1].w_mid"]))
 
 
 @pytest.fixture(scope="module")
@@ -88,9 +84,5 @@ def test_max_deflection_at_1ms_matches_published_benchmark():
 
 
 def test_vehicle_acceleration_matches_published_value():
-    system = yang_yau_system(step=1e-3).system()
-    rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=1e-3, stop=system.stop_time)).run(
-        ["vehicle1.body_az"], rec
-    )
-    assert np.max(np.abs(rec.data["vehicle1.body_az"])) == pytest.approx(0.148, rel=0.03)
+    run = simulate(yang_yau_system(step=1e-3), ["vehicle1.body_az"])
+    assert np.max(np.abs(run["vehicle1.body_az"])) == pytest.approx(0.148, rel=0.03)

@@ -11,9 +11,10 @@ from fmus.road import calibrate_deterioration as cal
 from fmus.road.deterioration import Deterioration, cesal, iri_from_phi, phi_from_iri
 from fmus.road.psd import PAPER_CLASSES
 from orchestrator.ssp import read_ssv
+from orchestrator.studies.catalogue import PARAMS_DIR
 
-SSV = cal.SSV_DIR / "road_deterioration.ssv"
-SSV_HDM = cal.SSV_DIR / "road_deterioration_hdm.ssv"
+SSV = PARAMS_DIR / "road_deterioration.ssv"
+SSV_HDM = PARAMS_DIR / "road_deterioration_hdm.ssv"
 # Table 2 of the paper, written out here as the test's own reference.
 TABLE2 = [1] * 8 + [2, 2, 3, 3, 4, 5, 5]
 

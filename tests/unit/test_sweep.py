@@ -21,9 +21,10 @@ import pytest
 from scipy.linalg import expm
 
 from orchestrator import sweep
-from orchestrator.build import REPO_ROOT
 from orchestrator.errors import VbiError
-from orchestrator.studies.study import STREAM_AXES, CaseSpec, StudyGrid
+from orchestrator.studies.grid import STREAM_AXES, CaseSpec, StudyGrid
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 SSD = REPO_ROOT / "ssp" / "examples" / "two_mass.ssd"
 
@@ -143,7 +144,7 @@ def test_common_random_numbers():
 def test_seeds_are_the_same_in_another_process():
     c = CaseSpec(3, 0.03, 0.07, 1, study_seed=5)
     code = (
-        "from orchestrator.studies.study import CaseSpec;"
+        "from orchestrator.studies.grid import CaseSpec;"
         "print(CaseSpec(3, 0.03, 0.07, 1, study_seed=5).seeds())"
     )
     env = {**os.environ, "PYTHONHASHSEED": "12345", "PYTHONPATH": str(REPO_ROOT)}

@@ -24,8 +24,8 @@ from fmus.wheelloads.model import (
     default_geometries,
     speed_weights,
 )
+from orchestrator.studies.catalogue import ssv
 from orchestrator.studies.edwl import vehicle_defaults, vehicle_defaults_json
-from orchestrator.studies.systems import ssv
 
 G = 9.81
 
