@@ -38,7 +38,10 @@ A foreign FMU (Modelica, Simulink, C) can stand in for one of ours if it has the
 with this causality, type and unit (FMI 2.0 or 3.0 co-simulation). `vbi validate FMU --role
 ROLE` checks an FMU against its role; the domain layer (`orchestrator.compose.SystemBuilder`,
 used by every system of `orchestrator.studies.systems`) checks each component on load and stops
-with one line naming every missing or mismatched variable.
+with one line naming every missing or mismatched variable. The last column is how our systems
+wire a vehicle, generated from this same contract; i there is the other component's own index:
+the vehicle's traffic slot for `x`, `v`, `y`, `active`, and for wheel k its slot of the bridge
+and point of the road, which number the wheels of all the vehicles of the system.
 
 """
 
@@ -81,10 +84,13 @@ def render(fmu_dir: Path = FMU_CACHE) -> str:
     parts.append(CONTRACT_TEXT)
     for role, (scalars, fields, family) in CONTRACT.items():
         parts.append(f"### {role}\n")
-        parts.append("| variable | causality | type | unit |\n|---|---|---|---|")
+        parts.append("| variable | causality | type | unit | wired to |\n|---|---|---|---|---|")
         for need in list(scalars) + list(fields):
             name = need.name.format("k")
-            parts.append(f"| `{name}` | {need.causality} | {need.type} | {need.unit or ''} |")
+            wired = ", ".join(f"`{w.format('i')}`" for w in need.wired)
+            parts.append(
+                f"| `{name}` | {need.causality} | {need.type} | {need.unit or ''} | {wired} |"
+            )
         parts.append(f"\nIndices of `{family}[k]` run 1..n without gaps.\n")
     return "\n".join(parts).rstrip() + "\n"
 

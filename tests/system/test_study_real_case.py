@@ -23,6 +23,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from fmus.wheelloads.model import EdwlTable
 from orchestrator.studies import cases, edwl
 from orchestrator.studies.cases import run_case
 from orchestrator.studies.grid import CaseSpec
@@ -85,10 +86,20 @@ def test_dask_numbers_equal_a_serial_call_of_the_case_function(edwl_study, tmp_p
     monkeypatch.setattr(cases, "CACHE", cache)  # the database the study built
     record = json.loads(next((out / "cases").glob("y01-*.json")).read_text())
     spec = CaseSpec.from_dict(record["case"])
+    readers = []  # the file that read the database, at each read
+    load = EdwlTable.load.__func__
+
+    def counted(cls, path, *args, **kwargs):
+        readers.append(Path(sys._getframe(1).f_code.co_filename).name)
+        return load(cls, path, *args, **kwargs)
+
+    monkeypatch.setattr(EdwlTable, "load", classmethod(counted))
     serial = run_case(spec, tmp_path)
     for key, value in record["result"].items():
         if key.startswith("span[") and isinstance(value, float):
             assert serial[key] == value, key  # same seeds, same numbers, bit for bit
+    # the case reads its database once; the WheelLoads FMU reads the file it is given
+    assert sorted(readers) == ["WheelLoads.py", "edwl_build.py"]
 
 
 def test_the_coupled_path_runs_the_same_cell(tmp_path):

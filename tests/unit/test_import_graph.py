@@ -89,40 +89,28 @@ def imports(root: Path, packages: tuple[str, ...]) -> list[Import]:
 
 
 def cycles(edges: list[Import]) -> set[frozenset[str]]:
-    """Strongly connected components of more than one module (Tarjan), parent packages aside."""
+    """The groups of modules that import each other, directly or not (parent packages aside)."""
     graph: dict[str, set[str]] = {}
     for e in edges:
         related = e.target.startswith(e.source + ".") or e.source.startswith(e.target + ".")
         if not related:
             graph.setdefault(e.source, set()).add(e.target)
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    found: set[frozenset[str]] = set()
 
-    def connect(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        for w in graph.get(v, ()):
-            if w not in index:
-                connect(w)
-                low[v] = min(low[v], low[w])
-            elif w in stack:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            component = set()
-            while True:
-                w = stack.pop()
-                component.add(w)
-                if w == v:
-                    break
-            if len(component) > 1:
-                found.add(frozenset(component))
+    def reachable(start: str) -> set[str]:
+        seen, todo = set(), list(graph.get(start, ()))
+        while todo:
+            v = todo.pop()
+            if v not in seen:
+                seen.add(v)
+                todo.extend(graph.get(v, ()))
+        return seen
 
-    for v in list(graph):
-        if v not in index:
-            connect(v)
-    return found
+    reach = {v: reachable(v) for v in graph}
+    return {
+        frozenset({v} | {w for w in reach[v] if v in reach.get(w, ())})
+        for v in graph
+        if v in reach[v]
+    }
 
 
 def physics_to_orchestrator(edges: list[Import]) -> list[Import]:
