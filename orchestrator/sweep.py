@@ -19,7 +19,7 @@ afterwards). The sweep
   runs again next time) and goes on with the others.
 
 The numbers are the same serially and on Dask because the case function is a pure function of
-the case (the seeds are derived from it, see ``orchestrator.studies.study.CaseSpec``), and JSON
+the case (the seeds are derived from it, see ``orchestrator.studies.grid.CaseSpec``), and JSON
 keeps floats exactly (shortest round-trip repr).
 """
 

@@ -237,7 +237,7 @@ class DatabaseGrid:
     coupled_types: tuple[int, ...] = COUPLED_TYPES
 
     def __post_init__(self) -> None:
-        where = "edwl.build_database"
+        where = "EDWL database grid"
         speeds = tuple(float(v) for v in self.speeds)
         if not speeds or any(not (math.isfinite(v) and v > 0) for v in speeds):
             raise VbiError(f"{where}: speeds {speeds} must be finite and > 0")
@@ -262,7 +262,7 @@ class DatabaseGrid:
     def cases(self, road: Mapping[str, Any], engine: str = "direct") -> list[EdwlCase]:
         """The runs of a database of this grid on ``road`` (Road FMU parameters)."""
         if engine not in ENGINES:
-            raise VbiError(f"edwl.build_database: engine {engine!r} is not one of {ENGINES}")
+            raise VbiError(f"EDWL database: engine {engine!r} is not one of {ENGINES}")
         length = sum(self.spans)
         reach = max(float(vehicle_defaults()[t].offset.max()) for t in self.types)
         x_lo = -2.0

@@ -22,8 +22,7 @@ from test_foreign_fmus import exact_x2
 from fmus.examples.oscillator_model import MassSpringDamper
 from orchestrator.errors import VbiError
 from orchestrator.export import export_fmu
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
+from orchestrator.simulate import simulate
 from orchestrator.ssp import read_system
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -47,11 +46,8 @@ def container(system, tmp_path_factory):
 
 
 def master_run(system, algorithm):
-    rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=STEP, stop=STOP, algorithm=algorithm)).run(
-        ["mass2.x"], rec
-    )
-    return np.array(rec.times), np.asarray(rec.data["mass2.x"])
+    run = simulate(system, ["mass2.x"], step=STEP, stop=STOP, algorithm=algorithm)
+    return run.times, run["mass2.x"]
 
 
 def test_exported_fmu_is_valid_and_exposes_the_system(container):

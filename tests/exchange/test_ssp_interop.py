@@ -261,8 +261,7 @@ def test_our_master_against_libcosim_and_fmpy_on_the_two_mass_archive(two_mass, 
     re-evaluates mass1's feed-through force at t+h; fmpy.ssp starts from zero inputs.
     Measured: ours vs libcosim 4.8e-5 m, vs fmpy.ssp 6.4e-5 m on a 0.045 m motion.
     """
-    from orchestrator.master import CoSimulation, MasterOptions
-    from orchestrator.record import MemoryRecorder
+    from orchestrator.simulate import simulate
 
     h, stop = 1e-3, 2.0
     ssp = write_ssp(two_mass, tmp_path / "two_mass.ssp")
@@ -270,11 +269,8 @@ def test_our_master_against_libcosim_and_fmpy_on_the_two_mass_archive(two_mass, 
     _, fm = run_fmpy(ssp, stop, h)
     ours = {}
     for algorithm in ("jacobi", "gauss-seidel"):
-        rec = MemoryRecorder()
-        CoSimulation(two_mass, MasterOptions(step=h, stop=stop, algorithm=algorithm)).run(
-            ["mass2.x"], rec
-        )
-        ours[algorithm] = rec.data["mass2.x"][1:]
+        run = simulate(two_mass, ["mass2.x"], step=h, stop=stop, algorithm=algorithm)
+        ours[algorithm] = run["mass2.x"][1:]
     n = min(len(lc), len(ours["jacobi"]))
     amplitude = np.max(np.abs(ours["jacobi"]))
     spread = np.max(np.abs(ours["jacobi"][:n] - ours["gauss-seidel"][:n]))

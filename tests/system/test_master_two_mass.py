@@ -13,7 +13,7 @@ import pytest
 from scipy.linalg import expm
 
 from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
+from orchestrator.simulate import simulate
 from orchestrator.ssp import read_system
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -43,13 +43,10 @@ def system(fmu_builder):
 
 
 def coupling_error(system, step: float, **options) -> float:
-    rec = MemoryRecorder()
-    sim = CoSimulation(system, MasterOptions(step=step, stop=STOP, **options))
-    sim.run(["mass2.x"], rec)
-    t = np.array(rec.times)
+    run = simulate(system, ["mass2.x"], step=step, stop=STOP, **options)
     p1 = {k: float(v) for k, v in system.components["mass1"].parameters.items()}
     p2 = {k: float(v) for k, v in system.components["mass2"].parameters.items()}
-    return float(np.max(np.abs(rec.data["mass2.x"] - exact_x2(t, p1, p2))))
+    return float(np.max(np.abs(run["mass2.x"] - exact_x2(run.times, p1, p2))))
 
 
 @pytest.mark.parametrize(
