@@ -148,14 +148,15 @@ def _configure_edwl(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
     b = sub.add_parser("build", help="single-vehicle runs -> dynamic wheel loads (NPZ)")
     _road_arguments(b)
-    b.add_argument("--speeds", default="7.5,15,22.5,30,37.5", help="m/s, comma-separated")
-    b.add_argument("--lanes", default="1,2")
-    b.add_argument("--types", default="1,2,3", help="1 heavy truck, 2 light truck, 3 car")
-    b.add_argument("--tyre-seeds", default="101,102", help="Truck18 seeds of the entries")
+    # defaults: the full grid's (edwl.DatabaseGrid)
+    b.add_argument("--speeds", help="m/s, comma-separated (default 7.5,15,22.5,30,37.5)")
+    b.add_argument("--lanes", help="default 1,2")
+    b.add_argument("--types", help="1 heavy truck, 2 light truck, 3 car (default 1,2,3)")
+    b.add_argument("--tyre-seeds", help="Truck18 seeds of the entries (default 101,102)")
     b.add_argument(
-        "--coupled-types", default="1",
-        help="types run over the bridge, fully coupled; the others over a rigid deck (their "
-        "loads feel the bridge by ~1 %% rms, docs/traffic_on_bridge.md section 3)",
+        "--coupled-types",
+        help="types run over the bridge, fully coupled (default 1); the others over a rigid "
+        "deck (their loads feel the bridge by ~1 %% rms, docs/traffic_on_bridge.md section 3)",
     )  # fmt: skip
     b.add_argument("--workers", type=int, default=2, help="Dask worker processes")
     b.add_argument("--serial", action="store_true", help="no Dask: one case after the other")
@@ -204,12 +205,11 @@ def _run_edwl(args: argparse.Namespace) -> int:
         f"road-s{args.road_seed}-" + "-".join(f"{k}{v}" for k, v in road.items() if k != "seed")
         + ".npz"
     )  # fmt: skip
-    grid = DatabaseGrid(
-        speeds=_numbers(args.speeds, float, "--speeds"),
-        lanes=_numbers(args.lanes, int, "--lanes"), types=_numbers(args.types, int, "--types"),
-        tyre_seeds=_numbers(args.tyre_seeds, int, "--tyre-seeds"),
-        coupled_types=_numbers(args.coupled_types, int, "--coupled-types"),
-    )  # fmt: skip
+    options = {"speeds": float, "lanes": int, "types": int, "tyre_seeds": int, "coupled_types": int}
+    grid = DatabaseGrid(**{
+        name: _numbers(getattr(args, name), kind, "--" + name.replace("_", "-"))
+        for name, kind in options.items() if getattr(args, name) is not None
+    })  # fmt: skip
     database = build_database(out, road, grid, serial=args.serial, n_workers=args.workers,
                               progress=not args.no_progress, engine=args.engine)  # fmt: skip
     print(database.path)
