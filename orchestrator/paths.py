@@ -1,4 +1,4 @@
-"""Where the package reads its data and where it writes: every folder of the project, once.
+"""Where the package reads its data and where it writes: its folders, named once.
 
 - ``PACKAGE_ROOT``: the folder that holds ``orchestrator/``, ``fmus/`` (the FMU sources) and
   ``ssp/`` (parameter sets and shipped systems) side by side: a source checkout, or the

@@ -55,6 +55,7 @@ from orchestrator.sweep import (
     write_json_atomic,
 )
 
+CaseFunction = Callable[[CaseSpec, Path], Mapping[str, Any]]
 DEFAULT_CASE_FUNCTION = function_name(run_case)
 
 
@@ -92,7 +93,7 @@ def _check_study_file(out_dir: Path, grid: StudyGrid, fn_name: str) -> dict:
 
 def run_study(
     grid: StudyGrid,
-    case_function: Callable[[CaseSpec, Path], Mapping[str, Any]] | str,
+    case_function: CaseFunction | str,
     out_dir: Path,
     *,
     f1_hz: float | None = None,
@@ -177,7 +178,9 @@ def run_study(
     return StudyResult(out_dir, sweep, analysis, path)
 
 
-def _prepare(case_function: Any, cases: list[CaseSpec], serial: bool, n_workers: int | None):
+def _prepare(
+    case_function: CaseFunction | str, cases: list[CaseSpec], serial: bool, n_workers: int | None
+) -> None:
     """Run the case function module's ``prepare(cases, serial, n_workers)`` if it has one.
 
     Work shared by many cases (the EDWL databases of orchestrator.studies.cases) is done once,
