@@ -35,7 +35,6 @@ FT_PER_M = 1 / 0.3048
 PAPER_MU_FIT = (0.107, 0.197, 0.1356)
 #: the paper's IM at median traffic (ρ = 0.15): year 1 and year 10 (text of section 5)
 PAPER_IM = {1: 0.00345, 10: 0.123}
-PAPER_SPANS_M = (55.0, 70.0, 90.0, 80.0, 55.0)
 #: the paper's table 5: μ_t by year 1–20 for α = 0, 3 %, 5 % (median traffic) and their mean
 PAPER_TABLE5 = {
     0.0: (0.029, 0.2, 0.1, 0.417, 0.133, 0.342, 0.183, 0.808, 0.567, 0.758,
