@@ -5,7 +5,7 @@ roughness, lane 1, at one speed of the database grid, 1 ms steps, the database's
 approach, the truck over the 5-span bridge and the quarter cars over a rigid deck
 (edwl.COUPLED_TYPES): exactly a case of the main job's database. Each case runs with both
 engines (orchestrator.studies.edwl: "fmu" = the built FMUs stepped by orchestrator.master,
-"direct" = the same physics stepped in process, orchestrator.studies.edwl_direct), one after
+"direct" = the master's in-process engine, our FMUs' code called in this process), one after
 the other in this process, so the ratio is measured on one machine under one load. The
 largest difference of the dynamic wheel loads is printed beside the timing. Prints a table and
 writes benchmarks/results/edwl_engines.txt. It asserts nothing.
@@ -31,7 +31,8 @@ from results_file import publish  # noqa: E402
 from fmus.wheelloads.model import TYPE_NAMES  # noqa: E402
 from orchestrator.studies import edwl  # noqa: E402
 from orchestrator.studies.cases import database_road  # noqa: E402
-from orchestrator.studies.study import QUICK_GRID, derive_seed  # noqa: E402
+from orchestrator.studies.edwl_build import run_edwl_case  # noqa: E402
+from orchestrator.studies.grid import QUICK_GRID, derive_seed  # noqa: E402
 
 OUT = REPO / "benchmarks" / "results" / "edwl_engines.txt"
 
@@ -42,8 +43,9 @@ def main() -> None:
     parser.add_argument("--approach", type=float, default=edwl.APPROACH, help="m")
     args = parser.parse_args()
     road = database_road(derive_seed(QUICK_GRID.study_seed, "road", {}))  # the main job's
-    cases = edwl.plan(road, speeds=(args.speed,), lanes=(1,), tyre_seeds=(edwl.TYRE_SEEDS[0],),
-                      approach=args.approach, smooth_types=())  # fmt: skip
+    grid = edwl.DatabaseGrid(speeds=(args.speed,), lanes=(1,), tyre_seeds=(edwl.TYRE_SEEDS[0],),
+                             approach=args.approach, smooth_types=())  # fmt: skip
+    cases = grid.cases(road)
     lines = [
         f"EDWL database run, one vehicle at {args.speed:g} m/s (the truck over the 5-span "
         f"bridge, the quarter cars over a rigid deck), {args.approach:g} m approach, 1 ms steps, "
@@ -58,7 +60,7 @@ def main() -> None:
         wall, result = {}, {}
         for engine in ("fmu", "direct"):
             started = time.perf_counter()
-            result[engine] = edwl.run_edwl_case(dataclasses.replace(case, engine=engine))
+            result[engine] = run_edwl_case(dataclasses.replace(case, engine=engine))
             wall[engine] = time.perf_counter() - started
             total[engine] += wall[engine]
         steps = result["fmu"]["steps"]

@@ -11,15 +11,12 @@ from __future__ import annotations
 import ctypes
 import operator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from fmus.bridge.params import check_finite_inputs
 from fmus.common import kernel as compiled
-
-if TYPE_CHECKING:  # the model imports this module
-    from fmus.bridge.model import BridgeModel
 
 SOURCE = Path(__file__).with_name("bridge_kernel.c")
 _P = ctypes.c_void_p
@@ -50,7 +47,8 @@ def _address(array: np.ndarray | None) -> int | None:
 class BridgeKernel:
     """The compiled ``advance`` and ``read`` of one model; ``available`` False without it."""
 
-    def __init__(self, model: BridgeModel) -> None:
+    def __init__(self, model: Any) -> None:
+        # model: the BridgeModel it steps (its module imports this one: no type here)
         self.library = compiled.load(SOURCE)
         self.available = self.library.available
         self.reason = self.library.reason

@@ -12,14 +12,11 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from fmus.common import kernel as compiled
-
-if TYPE_CHECKING:  # the model imports this module
-    from fmus.road.model import RoadModel
 
 SOURCE = Path(__file__).with_name("road_kernel.c")
 _P = ctypes.c_void_p
@@ -64,7 +61,8 @@ class BoundQuery:
 class RoadKernel:
     """The compiled query of one model's profile; ``available`` False without it."""
 
-    def __init__(self, model: RoadModel) -> None:
+    def __init__(self, model: Any) -> None:
+        # model: the RoadModel it steps (its module imports this one: no type here)
         self.library = compiled.load(SOURCE)
         self.available = self.library.available
         self.reason = self.library.reason

@@ -12,14 +12,11 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from fmus.common import kernel as compiled
-
-if TYPE_CHECKING:  # the model imports this module
-    from fmus.traffic.model import TrafficModel
 
 SOURCE = Path(__file__).with_name("traffic_kernel.c")
 _P = ctypes.c_void_p
@@ -60,7 +57,8 @@ def _in_place(array: np.ndarray, dtype: type) -> int:
 class TrafficKernel:
     """The compiled per-step path of one model; ``available`` False without it."""
 
-    def __init__(self, model: TrafficModel) -> None:
+    def __init__(self, model: Any) -> None:
+        # model: the TrafficModel it steps (its module imports this one: no type here)
         self.library = compiled.load(SOURCE)
         self.available = self.library.available
         self.reason = self.library.reason

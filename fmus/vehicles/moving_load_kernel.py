@@ -9,15 +9,12 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from fmus.common import kernel as compiled
 from fmus.vehicles.kernel_call import BoundCall, address
-
-if TYPE_CHECKING:  # the model imports this module
-    from fmus.vehicles.moving_load import MovingLoadModel
 
 SOURCE = Path(__file__).with_name("moving_load_kernel.c")
 _P = ctypes.c_void_p
@@ -30,7 +27,8 @@ class _Params(ctypes.Structure):
 class MovingLoadKernel:
     """The compiled outputs of one model; ``available`` False (and ``reason``) without."""
 
-    def __init__(self, model: MovingLoadModel) -> None:
+    def __init__(self, model: Any) -> None:
+        # model: the MovingLoadModel it steps (its module imports this one: no type here)
         self.library = compiled.load(SOURCE)
         self.available = self.library.available
         self.reason = self.library.reason

@@ -12,16 +12,13 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from fmus.common import kernel as compiled
+from fmus.vehicles.contact import VehicleInputs
 from fmus.vehicles.kernel_call import BoundCall, address
-
-if TYPE_CHECKING:  # the model imports this module
-    from fmus.vehicles.contact import VehicleInputs
-    from fmus.vehicles.quarter_car import QuarterCarModel
 
 SOURCE = Path(__file__).with_name("quarter_car_kernel.c")
 _P = ctypes.c_void_p
@@ -54,7 +51,8 @@ def pack_inputs(inputs: VehicleInputs, out: np.ndarray) -> np.ndarray:
 class QuarterCarKernel:
     """The compiled ``step`` of one model; ``available`` False (and ``reason``) without it."""
 
-    def __init__(self, model: QuarterCarModel) -> None:
+    def __init__(self, model: Any) -> None:
+        # model: the QuarterCarModel it steps (its module imports this one: no type here)
         self.library = compiled.load(SOURCE)
         self.available = self.library.available
         self.reason = self.library.reason

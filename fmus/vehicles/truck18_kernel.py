@@ -12,17 +12,14 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from fmus.common import kernel as compiled
+from fmus.vehicles.contact import VehicleInputs
 from fmus.vehicles.kernel_call import BoundCall, address
 from fmus.vehicles.quarter_car_kernel import pack_inputs
-
-if TYPE_CHECKING:  # the model imports this module
-    from fmus.vehicles.contact import VehicleInputs
-    from fmus.vehicles.truck18_model import Truck18Model
 
 SOURCE = Path(__file__).with_name("truck18_kernel.c")
 N_DOF = 18
@@ -78,7 +75,8 @@ class _Prop(ctypes.Structure):
 class Truck18Kernel:
     """The compiled ETD2 ``step`` of one model; ``available`` False (and ``reason``) without."""
 
-    def __init__(self, model: Truck18Model) -> None:
+    def __init__(self, model: Any) -> None:
+        # model: the Truck18Model it steps (its module imports this one: no type here)
         self.library = compiled.load(SOURCE)
         self.available = self.library.available
         self.reason = self.library.reason

@@ -239,17 +239,14 @@ def test_single_vehicle_system_in_libcosim_matches_our_master(tmp_path):
     fmpy.ssp cannot run this system: its set_value has no String parameters (the Traffic FMU's
     convoy and the Bridge's supports are Strings), see docs/ssp.md.
     """
-    from orchestrator.master import CoSimulation, MasterOptions
-    from orchestrator.record import MemoryRecorder
+    from orchestrator.simulate import simulate
     from orchestrator.studies.systems import yang_yau_system
 
     system = yang_yau_system().system()
     h, stop = 1e-3, system.stop_time
     ssp = write_ssp(system, tmp_path / "yang_yau.ssp")
     theirs = -np.min(run_libcosim(ssp, stop, h, ("bridge.span[1].w_mid",))["bridge.span[1].w_mid"])
-    rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=h, stop=stop)).run(["bridge.span[1].w_mid"], rec)
-    ours = -np.min(rec.data["bridge.span[1].w_mid"])
+    ours = -np.min(simulate(system, ["bridge.span[1].w_mid"], step=h)["bridge.span[1].w_mid"])
     print(f"max mid-span deflection: libcosim {theirs * 1e3:.4f} mm, ours {ours * 1e3:.4f} mm")
     assert theirs == pytest.approx(ours, rel=2e-3)
     assert theirs == pytest.approx(2.407e-3, rel=5e-3)
@@ -264,8 +261,7 @@ def test_our_master_against_libcosim_and_fmpy_on_the_two_mass_archive(two_mass, 
     re-evaluates mass1's feed-through force at t+h; fmpy.ssp starts from zero inputs.
     Measured: ours vs libcosim 4.8e-5 m, vs fmpy.ssp 6.4e-5 m on a 0.045 m motion.
     """
-    from orchestrator.master import CoSimulation, MasterOptions
-    from orchestrator.record import MemoryRecorder
+    from orchestrator.simulate import simulate
 
     h, stop = 1e-3, 2.0
     ssp = write_ssp(two_mass, tmp_path / "two_mass.ssp")
@@ -273,11 +269,8 @@ def test_our_master_against_libcosim_and_fmpy_on_the_two_mass_archive(two_mass, 
     _, fm = run_fmpy(ssp, stop, h)
     ours = {}
     for algorithm in ("jacobi", "gauss-seidel"):
-        rec = MemoryRecorder()
-        CoSimulation(two_mass, MasterOptions(step=h, stop=stop, algorithm=algorithm)).run(
-            ["mass2.x"], rec
-        )
-        ours[algorithm] = rec.data["mass2.x"][1:]
+        run = simulate(two_mass, ["mass2.x"], step=h, stop=stop, algorithm=algorithm)
+        ours[algorithm] = run["mass2.x"][1:]
     n = min(len(lc), len(ours["jacobi"]))
     amplitude = np.max(np.abs(ours["jacobi"]))
     spread = np.max(np.abs(ours["jacobi"][:n] - ours["gauss-seidel"][:n]))

@@ -1,17 +1,12 @@
 """The EDWL database's direct engine against the FMUs through the master, run for run.
 
-``orchestrator.studies.edwl_direct`` steps the physics the FMU adapters build, in process, in
-the master's Gauss–Seidel order; the reference is the same case through the built FMUs and
-``orchestrator.master`` (``edwl._run_fmu``). On a smooth road the truck's loads agree to
-round-off (measured 4e-16 of the peak); on a rough road to 5e-5 of the peak (measured: Fz
-3.9e-6, Fy 2.5e-5 for the truck, Fz 6e-7 for the car): the master's initial exchange first
-places the vehicle on the road values at the Road FMU's start-value positions, and the truck's
-lightly damped lateral modes keep that tiny difference of its start; and the Traffic FMU's
-position differs from x0 + v t in the last bit (a wheel crosses an element boundary of the
-deck one step apart).
-The cases cover the truck (four wheels, "S" path, lateral deck coupling) on a rough road and on
-a smooth one, and the sedan over the bridge and over a rigid deck (no Bridge FMU: the
-database's default for the quarter cars), on a short two-span bridge the vehicle fully crosses.
+The direct engine is the master's in-process engine: our FMUs' own Python code called in this
+process instead of through their FMI functions, on the same schedule (orchestrator.inprocess).
+The reference is the same case through the built FMUs (``edwl_build.run_fmu``): the numbers
+must be the same, bit for bit. The cases cover the truck (four wheels, "S" path, lateral deck
+coupling) on a rough road and on a smooth one, and the sedan over the bridge and over a rigid
+deck (no Bridge FMU: the database's default for the quarter cars), on a short two-span bridge
+the vehicle fully crosses.
 """
 
 from __future__ import annotations
@@ -22,21 +17,21 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import VbiError
-from orchestrator.studies import edwl
-from orchestrator.studies.edwl_direct import physics_of, run_direct
-from orchestrator.studies.systems import ssv
+from orchestrator.studies.catalogue import ssv
+from orchestrator.studies.edwl import DatabaseGrid, EdwlCase
+from orchestrator.studies.edwl_build import run_edwl_case, run_fmu
+from orchestrator.studies.systems import single_vehicle_system
 
 ROAD = {"seed": 7, "roughness_mode": 2, "phi_n0_given": 32e-6}  # class B
 BRIDGE = {k: v for k, v in ssv("bridge_5span").items() if k != "supports"}
 SPANS = (20.0, 25.0)
-AGREE = 5e-5  # of the peak value, see the module docstring
 
 
-def short_case(vtype: int, smooth: bool = False, coupled: bool = True) -> edwl.EdwlCase:
-    cases = edwl.plan(ROAD, speeds=(25.0,), lanes=(2,), types=(vtype,), tyre_seeds=(102,),
-                      spans=SPANS, bridge=BRIDGE, approach=10.0,
-                      coupled_types=(vtype,) if coupled else ())  # fmt: skip
-    return next(c for c in cases if c.smooth == smooth)
+def short_case(vtype: int, smooth: bool = False, coupled: bool = True) -> EdwlCase:
+    grid = DatabaseGrid(speeds=(25.0,), lanes=(2,), types=(vtype,), tyre_seeds=(102,),
+                        spans=SPANS, bridge=BRIDGE, approach=10.0,
+                        coupled_types=(vtype,) if coupled else ())  # fmt: skip
+    return next(c for c in grid.cases(ROAD) if c.smooth == smooth)
 
 
 @pytest.mark.slow
@@ -47,19 +42,11 @@ def short_case(vtype: int, smooth: bool = False, coupled: bool = True) -> edwl.E
 def test_direct_engine_equals_the_fmus_through_the_master(vtype, smooth, coupled):
     case = short_case(vtype, smooth, coupled)
     assert case.rigid_deck is not coupled
-    direct, fmu = run_direct(case), edwl._run_fmu(case)
+    direct, fmu = run_fmu(case, engine="in-process"), run_fmu(case)
     assert direct["steps"] == fmu["steps"] > 2000
-    np.testing.assert_allclose(direct["x"], fmu["x"], rtol=0, atol=1e-10)
-    for key in ("Fz", "Fy", "w_mid") if coupled else ("Fz", "Fy"):
-        ref = np.asarray(fmu[key])
-        peak = np.max(np.abs(ref))
-        if key == "Fy" and vtype != 1:
-            assert peak == 0.0 and not np.any(direct[key])  # a quarter car has no lateral force
-            continue
-        assert peak > 0
-        error = np.max(np.abs(np.asarray(direct[key]) - ref)) / peak
-        assert error < AGREE, f"{key}: {error:.2e} of the peak {peak:.4g}"
-    assert direct["s_path"] == pytest.approx(fmu["s_path"], rel=0, abs=0)
+    for key in ("x", "Fz", "Fy", "w_mid"):
+        np.testing.assert_array_equal(direct[key], fmu[key])
+    assert direct["s_path"] == fmu["s_path"]
     if coupled:
         # the vehicle is really on the deck and shaking it: the check is not of zeros
         assert np.max(np.abs(fmu["w_mid"])) > 1e-5
@@ -72,7 +59,7 @@ def test_a_rigid_deck_changes_the_cars_loads_by_about_one_per_cent():
     """The quarter cars' database runs leave the bridge out (edwl.COUPLED_TYPES): what that
     costs in their loads, on the short bridge (on the 5-span study bridge: 0.96-1.96 % rms of
     the dynamic load, docs/traffic_on_bridge.md section 3)."""
-    coupled, rigid = (edwl.run_edwl_case(short_case(3, coupled=c)) for c in (True, False))
+    coupled, rigid = (run_edwl_case(short_case(3, coupled=c)) for c in (True, False))
     grid = short_case(3).grid
     on = (grid > 0.0) & (grid < sum(SPANS))
     a, b = np.asarray(coupled["dFz"])[:, on], np.asarray(rigid["dFz"])[:, on]
@@ -85,29 +72,15 @@ def test_a_rigid_deck_changes_the_cars_loads_by_about_one_per_cent():
 @pytest.mark.slow
 def test_both_engines_give_one_case_result():
     case = short_case(3)
-    a = edwl.run_edwl_case(case)
-    b = edwl.run_edwl_case(dataclasses.replace(case, engine="fmu"))
-    scale = np.max(np.abs(b["dFz"]))
-    assert np.max(np.abs(a["dFz"] - b["dFz"])) < AGREE * scale
-    assert a["w_mid_max_abs"] == pytest.approx(b["w_mid_max_abs"], rel=AGREE)
-
-
-def test_physics_of_builds_the_adapters_own_model():
-    road = physics_of("fmus/road/Road.py", ROAD, {"n_points": 2})
-    r, _ = road.model.query(np.array([1.0, 2.0]), np.array([0.0, 0.0]))
-    assert road.phi_n0 == pytest.approx(32e-6) and np.all(np.isfinite(r)) and np.any(r)
-
-
-def test_physics_of_names_a_bad_parameter_and_a_bad_value():
-    with pytest.raises(VbiError, match=r"fmus/road/Road.py: no parameter 'sead'"):
-        physics_of("fmus/road/Road.py", {"sead": 3})
-    with pytest.raises(VbiError, match="Bridge: parameter supports"):
-        physics_of("fmus/bridge/Bridge.py", dict(ssv("bridge_5span")), {"spans": [20.0, 25.0]})
+    a = run_edwl_case(case)
+    b = run_edwl_case(dataclasses.replace(case, engine="fmu"))
+    np.testing.assert_array_equal(a["dFz"], b["dFz"])
+    assert a["w_mid_max_abs"] == b["w_mid_max_abs"]
 
 
 def test_an_unknown_engine_is_refused():
     with pytest.raises(VbiError, match="engine 'fast' is not one of"):
-        edwl.plan(ROAD, speeds=(25.0,), engine="fast")
+        DatabaseGrid(speeds=(25.0,)).cases(ROAD, engine="fast")
 
 
 def test_the_command_line_offers_both_engines(capsys):
@@ -121,17 +94,17 @@ def test_the_command_line_offers_both_engines(capsys):
 
 
 def test_the_quarter_cars_run_over_a_rigid_deck_unless_asked_otherwise():
-    rigid = {c.vtype: c.rigid_deck for c in edwl.plan(ROAD, speeds=(25.0,), lanes=(1,))}
+    rigid = {c.vtype: c.rigid_deck for c in DatabaseGrid(speeds=(25.0,), lanes=(1,)).cases(ROAD)}
     assert rigid == {1: False, 2: True, 3: True}
-    coupled = edwl.plan(ROAD, speeds=(25.0,), lanes=(1,), coupled_types=(1, 2, 3))
+    coupled = DatabaseGrid(speeds=(25.0,), lanes=(1,), coupled_types=(1, 2, 3)).cases(ROAD)
     assert not any(c.rigid_deck for c in coupled)
-    builder = edwl.single_vehicle_system(next(c for c in coupled if c.vtype == 3))
+    builder = single_vehicle_system(next(c for c in coupled if c.vtype == 3))
     assert "bridge" in builder.components
-    builder = edwl.single_vehicle_system(next(c for c in edwl.plan(ROAD, speeds=(25.0,)) if
-                                              c.vtype == 3))  # fmt: skip
+    default = DatabaseGrid(speeds=(25.0,)).cases(ROAD)
+    builder = single_vehicle_system(next(c for c in default if c.vtype == 3))
     assert "bridge" not in builder.components and "road" in builder.components
     with pytest.raises(VbiError, match=r"coupled_types \(4,\) must be among 1, 2, 3"):
-        edwl.plan(ROAD, speeds=(25.0,), coupled_types=(4,))
+        DatabaseGrid(speeds=(25.0,), coupled_types=(4,))
 
 
 @pytest.mark.parametrize(

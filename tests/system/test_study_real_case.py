@@ -23,9 +23,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.studies import edwl
+from fmus.wheelloads.model import EdwlTable
+from orchestrator.studies import cases, edwl
 from orchestrator.studies.cases import run_case
-from orchestrator.studies.study import CaseSpec
+from orchestrator.studies.grid import CaseSpec
 
 pytestmark = pytest.mark.slow
 
@@ -44,7 +45,7 @@ def vbi_study(out: Path, *args: str, cache: Path) -> subprocess.CompletedProcess
 def edwl_study(tmp_path_factory: pytest.TempPathFactory, one_speed_database) -> tuple[Path, Path]:
     """The study on the session's one-speed database (the study would build the same)."""
     out = tmp_path_factory.mktemp("real-study") / "study"
-    cache = one_speed_database[0].parent
+    cache = one_speed_database[0].path.parent
     options = [a for k, v in OPTIONS.items() for a in ("--option", f"{k}={json.dumps(v)}")]
     done = vbi_study(out, "--years", "1,20", "--workers", "2", *options, cache=cache)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -82,15 +83,23 @@ def test_lift_off_marks_year_20_and_not_year_1(edwl_study):
 
 def test_dask_numbers_equal_a_serial_call_of_the_case_function(edwl_study, tmp_path, monkeypatch):
     out, cache = edwl_study
-    from orchestrator.studies import cases
-
     monkeypatch.setattr(cases, "CACHE", cache)  # the database the study built
     record = json.loads(next((out / "cases").glob("y01-*.json")).read_text())
     spec = CaseSpec.from_dict(record["case"])
+    readers = []  # the file that read the database, at each read
+    load = EdwlTable.load.__func__
+
+    def counted(cls, path, *args, **kwargs):
+        readers.append(Path(sys._getframe(1).f_code.co_filename).name)
+        return load(cls, path, *args, **kwargs)
+
+    monkeypatch.setattr(EdwlTable, "load", classmethod(counted))
     serial = run_case(spec, tmp_path)
     for key, value in record["result"].items():
         if key.startswith("span[") and isinstance(value, float):
             assert serial[key] == value, key  # same seeds, same numbers, bit for bit
+    # the case reads its database once; the WheelLoads FMU reads the file it is given
+    assert sorted(readers) == ["WheelLoads.py", "edwl_build.py"]
 
 
 def test_the_coupled_path_runs_the_same_cell(tmp_path):

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from orchestrator.master import CoSimulation, MasterOptions
-from orchestrator.record import MemoryRecorder
-from orchestrator.studies.systems import ssv, yang_yau_system
+from orchestrator.simulate import simulate
+from orchestrator.studies.catalogue import ssv
+from orchestrator.studies.systems import yang_yau_system
 
 SPEED = 100 / 3.6
 LENGTH = 25.0
@@ -91,13 +91,12 @@ def cosim_max_deflection(step: float) -> float:
 
 def cosim_maxima(step: float, iterations: int = 0) -> tuple[float, float, float]:
     """(max mid-span deflection m, min and max wheel load N) of the co-simulation."""
-    system = yang_yau_system(step=step).system()
-    rec = MemoryRecorder()
-    options = MasterOptions(step=step, stop=system.stop_time, iterations=iterations,
-                            tolerance=1e-12)  # fmt: skip
-    CoSimulation(system, options).run(["bridge.span[1].w_mid", "vehicle1.wheel[1].Fz"], rec)
-    fz = rec.data["vehicle1.wheel[1].Fz"]
-    return float(np.max(-rec.data["bridge.span[1].w_mid"])), float(fz.min()), float(fz.max())
+    run = simulate(
+        yang_yau_system(step=step), ["bridge.span[1].w_mid", "vehicle1.wheel[1].Fz"],
+        iterations=iterations, tolerance=1e-12,
+    )  # fmt: skip
+    fz = run["vehicle1.wheel[1].Fz"]
+    return float(np.max(-run["bridge.span[1].w_mid"])), float(fz.min()), float(fz.max())
 
 
 @pytest.fixture(scope="module")
@@ -142,9 +141,5 @@ def test_max_deflection_at_1ms_matches_published_benchmark():
 
 
 def test_vehicle_acceleration_matches_published_value():
-    system = yang_yau_system(step=1e-3).system()
-    rec = MemoryRecorder()
-    CoSimulation(system, MasterOptions(step=1e-3, stop=system.stop_time)).run(
-        ["vehicle1.body_az"], rec
-    )
-    assert np.max(np.abs(rec.data["vehicle1.body_az"])) == pytest.approx(0.148, rel=0.03)
+    run = simulate(yang_yau_system(step=1e-3), ["vehicle1.body_az"])
+    assert np.max(np.abs(run["vehicle1.body_az"])) == pytest.approx(0.148, rel=0.03)
