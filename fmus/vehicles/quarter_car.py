@@ -88,6 +88,11 @@ class QuarterCarParams:
 LIGHT_TRUCK = QuarterCarParams(ms=4450.0, mu=420.0, ks=500_000.0, cs=20_000.0, kt=1_950_000.0)
 
 
+#: the exact maps of every (parameters, step) used in this process: the cars of a traffic
+#: stream share them (31 matrix exponentials each)
+_MAPS: dict[tuple[QuarterCarParams, float], np.ndarray] = {}
+
+
 class QuarterCarModel:
     """Quarter car with exact piecewise-linear integration and tyre lift-off.
 
@@ -134,7 +139,6 @@ class QuarterCarModel:
             (a_free, np.zeros(4), np.zeros(4), -self.t0 / mu),
             (a_contact, np.array([0, 0, 0, kt / mu]), np.array([0, 0, 0, ct / mu]), 0.0),
         )
-        self._maps: dict[float, np.ndarray] = {}
         kernel = QuarterCarKernel(self) if compiled else None
         self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
         self.kernel = kernel if kernel is not None and kernel.available else None
@@ -155,7 +159,8 @@ class QuarterCarModel:
         Shape (2, LEVELS + 1, 4, 7): ``maps[mode, j] @ [y, u, u̇, 1]`` is the state dt/2^j s
         later in mode 0 (wheel in the air) or 1 (tyre on the road), C-contiguous.
         """
-        maps = self._maps.get(dt)
+        key = (self.p, dt)
+        maps = _MAPS.get(key)
         if maps is None:
             maps = np.empty((2, LEVELS + 1, 4, 7))
             for mode, (a, bu, bud, c) in enumerate(self._modes):
@@ -167,9 +172,9 @@ class QuarterCarModel:
                 aug[4, 5] = 1.0  # du/dτ = u̇
                 for j in range(LEVELS + 1):
                     maps[mode, j] = expm(aug * (dt / (1 << j)))[:4]
-            if len(self._maps) >= 8:  # a master keeps its step; a few sizes at most
-                self._maps.clear()
-            self._maps[dt] = maps
+            if len(_MAPS) >= 64:  # a master keeps its step; a few sizes and vehicles at most
+                _MAPS.clear()
+            _MAPS[key] = maps
         return maps
 
     def _advance(

@@ -22,7 +22,8 @@ Forces returned to the deck: Fz + down (compressive tyre load), Fy, Fx + along y
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -151,6 +152,11 @@ def _per_wheel(front: float, rear: float) -> np.ndarray:
     return np.array([front, front, rear, rear], dtype=float)
 
 
+#: the ETD2 propagators of every (parameters but the seed, sub-step, speed grid point) used in
+#: this process (one 108 x 108 matrix exponential each)
+_PROPAGATORS: dict[tuple[Any, float, float], tuple[np.ndarray, ...]] = {}
+
+
 class Truck18Model:
     """18-DOF truck integrated over a communication step (see ``step``).
 
@@ -204,7 +210,8 @@ class Truck18Model:
         self._draw_s_path()
         self.active = False
         self._substep_cache: dict[tuple[float, float], int] = {}
-        self._expm_cache: dict[tuple[float, float], tuple[np.ndarray, ...]] = {}
+        # the trucks of a traffic stream share propagators: they differ by their S path only
+        self._matrices_key = replace(params, seed=0)
         self.last_acceleration = np.zeros(N_DOF)
         self.last_contact = np.zeros(4)
         kernel = Truck18Kernel(self) if compiled and method == "etd2" else None
@@ -485,8 +492,8 @@ class Truck18Model:
     def _propagators(self, h: float, v: float) -> tuple[np.ndarray, ...]:
         """(A, e^{Ah}, h φ1(Ah), h² φ2(Ah)) at v on a 5 % speed grid, from one block expm."""
         v_ref = self._speed_grid(v, self.p.v_min, 1.05)
-        key = (h, v_ref)
-        hit = self._expm_cache.get(key)
+        key = (self._matrices_key, h, v_ref)
+        hit = _PROPAGATORS.get(key)
         if hit is None:
             a = self._first_order(v_ref)
             n = 2 * N_DOF
@@ -497,7 +504,9 @@ class Truck18Model:
             e = expm(block * h)
             # contiguous copies: the kernel reads them as plain row-major arrays
             hit = (a, *(np.ascontiguousarray(e[:n, k * n : (k + 1) * n]) for k in range(3)))
-            self._expm_cache[key] = hit
+            if len(_PROPAGATORS) >= 1024:
+                _PROPAGATORS.clear()
+            _PROPAGATORS[key] = hit
         return hit
 
     # ------------------------------------------------------------------ life cycle

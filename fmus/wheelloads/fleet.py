@@ -32,6 +32,7 @@ from fmus.road.model import RoadModel
 from fmus.vehicles.contact import VehicleInputs
 from fmus.vehicles.quarter_car import LIGHT_TRUCK, QuarterCarModel, QuarterCarParams
 from fmus.vehicles.truck18_model import Truck18Model, Truck18Params
+from fmus.wheelloads.fleet_kernel import FleetKernel
 
 #: traffic type -> the vehicle model that drives it
 MODELS = {1: "truck18", 2: "quarter_car", 3: "quarter_car"}
@@ -73,15 +74,17 @@ class FleetConfig:
             raise ValueError(f"{component}: parameter park_x = {self.park_x!r} is not finite")
 
 
-def vehicle_model(vtype: int, parameters: dict[str, Any], seed: int, component: str) -> Any:
+def vehicle_model(
+    vtype: int, parameters: dict[str, Any], seed: int, component: str, compiled: bool = True
+) -> Any:
     """The model of a vehicle of traffic type ``vtype`` (ValueError on a bad parameter)."""
     if MODELS[vtype] == "truck18":
         values = {**parameters, "seed": int(seed)}
-        return Truck18Model(Truck18Params(**values), component=f"{component} heavy")
+        return Truck18Model(Truck18Params(**values), f"{component} heavy", compiled=compiled)
     name = {2: "light", 3: "car"}[vtype]
     defaults = asdict(LIGHT_TRUCK) if vtype == 2 else {}  # the car's are QuarterCarParams'
     params = QuarterCarParams(**{**defaults, **parameters})
-    return QuarterCarModel(params, component=f"{component} {name}")
+    return QuarterCarModel(params, f"{component} {name}", compiled=compiled)
 
 
 class Fleet:
@@ -95,6 +98,8 @@ class Fleet:
         The road they drive; None: a smooth, level road.
     component : str
         Name in error messages.
+    compiled : bool
+        Step with the compiled kernel (fleet_kernel.c) when every part has one.
 
     Attributes
     ----------
@@ -106,14 +111,20 @@ class Fleet:
     """
 
     def __init__(
-        self, config: FleetConfig, road: RoadModel | None, component: str = "WheelLoads"
+        self,
+        config: FleetConfig,
+        road: RoadModel | None,
+        component: str = "WheelLoads",
+        compiled: bool = True,
     ) -> None:
         config.check(component)
         self.config = config
         self.road = road
         self.component = component
         self.models = [
-            vehicle_model(t, config.parameters.get(t, {}), config.seed * 100003 + k + 1, component)
+            vehicle_model(
+                t, config.parameters.get(t, {}), config.seed * 100003 + k + 1, component, compiled
+            )
             for k, t in enumerate(config.slot_types)
         ]
         counts = [m.n_wheels for m in self.models]
@@ -124,9 +135,23 @@ class Fleet:
         self.wheel_y = np.zeros(n)
         self.fz, self.fy, self.fz_static = np.zeros(n), np.zeros(n), np.zeros(n)
         self._x = np.zeros(len(self.models))  # each slot's front axle at the last step, m
-        self.lift_off_steps = 0  # wheel-steps in the air, counted while on [x_from, x_to]
-        self.wheel_steps = 0
+        self._active = np.zeros(len(self.models), dtype=bool)  # the vehicles on the road
+        # wheel-steps in the air and wheel-steps counted, while a wheel is on count_on (m)
+        self.counts = np.zeros(2, dtype=np.int64)
         self.count_on: tuple[float, float] = (0.0, math.inf)
+        kernel = FleetKernel(self) if compiled else None
+        self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
+        self.kernel = kernel if kernel is not None and kernel.available else None
+
+    @property
+    def lift_off_steps(self) -> int:
+        """Wheel-steps in the air (Fz = 0) while on ``count_on``."""
+        return int(self.counts[0])
+
+    @property
+    def wheel_steps(self) -> int:
+        """Wheel-steps counted (on ``count_on``)."""
+        return int(self.counts[1])
 
     # ------------------------------------------------------------------ the road
     def surface(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -148,6 +173,7 @@ class Fleet:
             if active[k]:
                 self._activate(k, model, float(x[k]), float(v[k]), float(y[k]))
             self._x[k] = x[k]
+        self._active[:] = np.asarray(active, dtype=bool)
         self._write(active, x, v, y)
 
     def _activate(self, k: int, model: Any, x: float, v: float, y: float) -> None:
@@ -164,25 +190,41 @@ class Fleet:
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"{self.component}: step size dt = {dt!r} s must be > 0")
         n_sub = max(1, math.ceil(dt / self.config.substep - 1e-9))
-        h = dt / n_sub
-        for k, model in enumerate(self.models):
-            xk, vk, yk = float(x[k]), float(v[k]), float(y[k])
-            if not active[k]:
-                if model.active:
-                    model.deactivate()
-            elif not model.active:
-                self._activate(k, model, xk, vk, yk)
+        active = np.asarray(active, dtype=bool)
+        stepping = active & self._active  # on the road before and after: they drive
+        for k in np.flatnonzero(active != self._active):  # arrivals and departures
+            model = self.models[k]
+            if active[k]:
+                self._activate(k, model, float(x[k]), float(v[k]), float(y[k]))
             else:
-                x0 = float(self._x[k])
-                for j in range(n_sub):
-                    inputs = self._inputs(model, x0 + (xk - x0) * j / n_sub, vk, yk)
-                    inputs.check(self.component)
-                    model.step(h, inputs)
-            self._x[k] = xk
+                model.deactivate()
+        self._active[:] = active
+        if self.kernel is not None:
+            bad = self.kernel.step(stepping.view(np.int8), self._x, x, v, y, dt / n_sub, n_sub)
+            if bad:
+                self._python_step(stepping, x, v, y, dt, n_sub, only=bad - 1)  # names it
+        else:
+            self._python_step(stepping, x, v, y, dt, n_sub)
+        self._x[:] = x
         self._write(active, x, v, y)
+
+    def _python_step(self, stepping: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
+                     dt: float, n_sub: int, only: int | None = None) -> None:  # fmt: skip
+        """The sub-steps of the slots with ``stepping`` (or of slot ``only``), in Python."""
+        slots = np.flatnonzero(stepping) if only is None else [only]
+        h = dt / n_sub
+        for k in slots:
+            model, x0, xk = self.models[k], float(self._x[k]), float(x[k])
+            for j in range(n_sub):
+                inputs = self._inputs(model, x0 + (xk - x0) * j / n_sub, float(v[k]), float(y[k]))
+                inputs.check(self.component)
+                model.step(h, inputs)
 
     def _write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
         """The wheels' contact points and loads now (the state on the road at x)."""
+        active = np.asarray(active, dtype=bool)
+        if self.kernel is not None and not self.kernel.write(active.view(np.int8), x, v, y):
+            return
         lo, hi = self.count_on
         for k, model in enumerate(self.models):
             w = slice(self.first_wheel[k], self.first_wheel[k] + model.n_wheels)
@@ -191,21 +233,22 @@ class Fleet:
                 self.fz[w], self.fy[w], self.fz_static[w] = 0.0, 0.0, 0.0
                 continue
             inputs = self._inputs(model, float(x[k]), float(v[k]), float(y[k]))
+            inputs.check(self.component)
             xs, ys = model.contact_points(inputs)
             fz, fy, _ = model.contact_forces(inputs)
             self.wheel_x[w], self.wheel_y[w] = xs, ys
             self.fz[w], self.fy[w] = fz, fy
             self.fz_static[w] = static_loads(model)
             on = (xs >= lo) & (xs <= hi)
-            self.wheel_steps += int(on.sum())
-            self.lift_off_steps += int((on & (fz <= 0.0)).sum())
+            self.counts += (int((on & (fz <= 0.0)).sum()), int(on.sum()))
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, Any]:
         return {
             "models": [m.get_state() for m in self.models],
             "x": self._x.copy(),
-            "counts": (self.lift_off_steps, self.wheel_steps),
+            "active": self._active.copy(),
+            "counts": self.counts.copy(),
             "outputs": [a.copy() for a in (self.wheel_x, self.wheel_y, self.fz, self.fy,
                                            self.fz_static)],
         }  # fmt: skip
@@ -214,7 +257,8 @@ class Fleet:
         for model, s in zip(self.models, state["models"], strict=True):
             model.set_state(s)
         self._x[:] = state["x"]
-        self.lift_off_steps, self.wheel_steps = state["counts"]
+        self._active[:] = state["active"]
+        self.counts[:] = state["counts"]
         for a, saved in zip((self.wheel_x, self.wheel_y, self.fz, self.fy, self.fz_static),
                             state["outputs"], strict=True):  # fmt: skip
             a[:] = saved

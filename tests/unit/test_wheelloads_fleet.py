@@ -121,3 +121,31 @@ def test_a_bad_configuration_is_named():
         Fleet(FleetConfig(slot_types=(2,), substep=0.0), road=None)
     with pytest.raises(ValueError, match="ms = -1"):
         Fleet(FleetConfig(slot_types=(3,), parameters={3: {"ms": -1.0}}), road=None)
+
+
+def test_the_compiled_fleet_equals_the_python_one():
+    road = rough_road(5, seed=11)  # class E: lift-off and the tyres' nonlinearities at work
+    config = FleetConfig(slot_types=(1, 1, 2, 3, 3), seed=4, substep=1e-3)
+    compiled, python = Fleet(config, road), Fleet(config, road, compiled=False)
+    assert compiled.kernel is not None, compiled.kernel_reason
+    assert python.kernel is None
+    rng = np.random.default_rng(2)
+    speeds = np.array([24.0, 31.0, 18.0, 33.0, 27.0])
+    y = np.array([-1.875, 1.875, -1.875, 1.875, -1.875])
+    active = np.array([True, True, True, False, True])
+    x = np.array([0.0, 10.0, 20.0, 0.0, 30.0])
+    for fleet in (compiled, python):
+        fleet.count_on = (0.0, 400.0)
+        fleet.place(active, x, speeds, y)
+    for k in range(1, 601):
+        if k == 200:
+            active = np.array([True, True, False, True, True])  # one leaves, one arrives
+        v = speeds * (1.0 + 0.2 * np.sin(0.01 * k + rng.uniform(0, 0.1, 5)))  # its own history
+        x = x + v * 5e-3
+        for fleet in (compiled, python):
+            fleet.step(5e-3, active, x, v, y)
+        for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static"):
+            a, b = getattr(compiled, name), getattr(python, name)
+            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-9 * max(1.0, np.abs(b).max()))
+    assert compiled.lift_off_steps == python.lift_off_steps > 0
+    assert compiled.wheel_steps == python.wheel_steps > 0

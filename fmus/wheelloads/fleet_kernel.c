@@ -1,0 +1,131 @@
+/* The fleet's step of fmus/wheelloads/fleet.py, compiled: every traffic slot's vehicle driven
+ * along the road in one call, with the vehicles' own per-vehicle kernels (included below) and
+ * the road's query. Fleet.step and Fleet._write (their Python is the definition and the
+ * tests' reference; tests/unit/test_wheelloads_fleet.py checks the two agree to round-off).
+ *
+ * What stays in Python: a slot's activation and deactivation (static equilibrium, the truck's
+ * S-path draw), the vehicles' propagators (scipy expm; Truck18Kernel.use, QuarterCarKernel.use
+ * point each vehicle's struct at those of its speed and sub-step). Everything is owned by
+ * Python; fleet_t only points at it. Units SI, signs as in the vehicle kernels (Fz > 0 down).
+ */
+#include <stddef.h>
+#include <stdint.h>
+
+#include "../road/road_kernel.c"
+#include "../vehicles/quarter_car_kernel.c"
+#include "../vehicles/truck18_kernel.c"
+
+#define FLEET_QC 0
+#define FLEET_T18 1
+
+typedef struct {
+    int64_t n_slots;
+    const int64_t *kind;        /* per slot: FLEET_QC or FLEET_T18 */
+    const int64_t *first_wheel; /* per slot: its first wheel in the wheel arrays */
+    /* per slot: the vehicle's parameter struct, maps or propagators, state (addresses) */
+    const int64_t *params, *maps, *state;
+    const road_profile_t *road; /* NULL: a smooth, level road */
+    double park_x;
+    double count_lo, count_hi;  /* wheels on [count_lo, count_hi] are counted */
+    double *wheel_x, *wheel_y, *fz, *fy, *fz_static; /* (n_wheels,) outputs */
+    int64_t *counts;            /* wheel-steps in the air, wheel-steps counted */
+} fleet_t;
+
+/* the road (elevation m, slope 1) under n contact points */
+static void fleet_surface(const fleet_t *f, int n, const double *x, const double *y, double *r,
+                          double *drdx)
+{
+    for (int i = 0; i < n; i++) {
+        if (f->road == NULL) {
+            r[i] = drdx[i] = 0.0;
+        } else {
+            road_point(f->road, x[i], y[i], &r[i], &drdx[i]);
+        }
+    }
+}
+
+/* The vehicle of slot k with its front axle at x: its inputs there (the road under its wheels,
+ * a rigid deck), and, with want != NULL, its loads: Fleet._inputs and model.contact_forces. */
+static int fleet_vehicle(const fleet_t *f, int64_t k, double x, double v, double y, int step,
+                         double *points_x, double *points_y, double *fz, double *fy)
+{
+    if (f->kind[k] == FLEET_QC) {
+        const qc_params *p = (const qc_params *)f->params[k];
+        qc_state *s = (qc_state *)f->state[k];
+        qc_inputs in = {x, v, y, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+        fleet_surface(f, 1, &x, &y, &in.road_r, &in.road_drdx);
+        if (step) return qc_step(p, (const qc_maps *)f->maps[k], s, &in, 0.0);
+        qc_outputs out;
+        if (qc_forces(p, s, &in, 0.0, 0.0, 1, &out)) return 1;
+        points_x[0] = out.x;
+        points_y[0] = out.y;
+        fz[0] = out.fz;
+        fy[0] = out.fy;
+        return 0;
+    }
+    const t18_params *p = (const t18_params *)f->params[k];
+    t18_state *s = (t18_state *)f->state[k];
+    t18_inputs in = {0};
+    in.x = x;
+    in.v = v;
+    in.y = y;
+    t18_outputs out;
+    t18_forces(p, s, &in, 0.0, 0.0, 0, &out); /* inactive: the contact points only */
+    fleet_surface(f, 4, out.x, out.y, in.road_r, in.road_drdx);
+    if (step) return t18_step(p, (const t18_prop *)f->maps[k], s, &in, 0.0, 0.0);
+    if (t18_forces(p, s, &in, 0.0, 0.0, 1, &out)) return 1;
+    for (int i = 0; i < 4; i++) {
+        points_x[i] = out.x[i];
+        points_y[i] = out.y[i];
+        fz[i] = out.fz[i];
+        fy[i] = out.fy[i];
+    }
+    return 0;
+}
+
+/* Fleet.step's sub-steps for the slots with stepping[k]: each vehicle from x0[k] to x1[k] in
+ * n_sub sub-steps (the lengths its maps or propagators are for); returns 1 + k for the first
+ * slot with a bad input, else 0. */
+int64_t fleet_step(const fleet_t *f, const int8_t *stepping, const double *x0, const double *x1,
+                   const double *v, const double *y, int64_t n_sub)
+{
+    for (int64_t k = 0; k < f->n_slots; k++) {
+        if (!stepping[k]) continue;
+        for (int64_t j = 0; j < n_sub; j++) {
+            double xj = x0[k] + (x1[k] - x0[k]) * (double)j / (double)n_sub;
+            if (fleet_vehicle(f, k, xj, v[k], y[k], 1, NULL, NULL, NULL, NULL)) return 1 + k;
+        }
+    }
+    return 0;
+}
+
+/* Fleet._write: every wheel's contact point and loads now; inactive slots parked. */
+int64_t fleet_write(const fleet_t *f, const int8_t *active, const double *x, const double *v,
+                    const double *y)
+{
+    for (int64_t k = 0; k < f->n_slots; k++) {
+        int64_t w = f->first_wheel[k];
+        int n = f->kind[k] == FLEET_T18 ? 4 : 1;
+        if (!active[k]) {
+            for (int i = 0; i < n; i++) {
+                f->wheel_x[w + i] = f->park_x;
+                f->wheel_y[w + i] = f->fz[w + i] = f->fy[w + i] = f->fz_static[w + i] = 0.0;
+            }
+            continue;
+        }
+        if (fleet_vehicle(f, k, x[k], v[k], y[k], 0, f->wheel_x + w, f->wheel_y + w, f->fz + w,
+                          f->fy + w))
+            return 1 + k;
+        for (int i = 0; i < n; i++) {
+            f->fz_static[w + i] = f->kind[k] == FLEET_T18
+                                      ? ((const t18_params *)f->params[k])->static_load[i]
+                                      : ((const qc_params *)f->params[k])->t0;
+            double xw = f->wheel_x[w + i];
+            if (xw >= f->count_lo && xw <= f->count_hi) {
+                f->counts[1] += 1;
+                f->counts[0] += f->fz[w + i] <= 0.0;
+            }
+        }
+    }
+    return 0;
+}

@@ -1,0 +1,95 @@
+"""The compiled step of ``Fleet``: ctypes binding of fleet_kernel.c.
+
+``FleetKernel(fleet)`` points the C struct at every slot's vehicle kernel (their parameter,
+map or propagator, and state structs: fmus/vehicles' bindings, which the vehicle models own),
+the road's compiled profile and the fleet's output arrays, so that a communication step of the
+whole traffic is two C calls. It is available only when every part is compiled; the Python
+methods of fleet.py stay the definition.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fmus.common import kernel as compiled
+
+SOURCE = Path(__file__).with_name("fleet_kernel.c")
+_P = ctypes.c_void_p
+_I = ctypes.c_int64
+_D = ctypes.c_double
+KIND = {"quarter_car": 0, "truck18": 1}
+
+
+class _Fleet(ctypes.Structure):
+    _fields_ = [
+        ("n_slots", _I),
+        *((name, _P) for name in ("kind", "first_wheel", "params", "maps", "state", "road")),
+        *((name, _D) for name in ("park_x", "count_lo", "count_hi")),
+        *((name, _P) for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts")),
+    ]
+
+
+class FleetKernel:
+    """The compiled ``step`` and ``_write`` of one fleet; ``available`` False (``reason``)."""
+
+    def __init__(self, fleet: Any) -> None:
+        # fleet: the Fleet it steps (its module imports this one: no type here)
+        self.library = compiled.load(SOURCE)
+        self.available, self.reason = self.library.available, self.library.reason
+        missing = [m.component for m in fleet.models if m.kernel is None]
+        if self.available and missing:
+            self.available, self.reason = False, f"{missing[0]} has no compiled step"
+        road_kernel = fleet.road.kernel if fleet.road is not None else None
+        if self.available and fleet.road is not None and road_kernel is None:
+            self.available, self.reason = False, f"the road: {fleet.road.kernel_reason}"
+        if not self.available:
+            return
+        self.fleet = fleet
+        kernels = [m.kernel for m in fleet.models]
+        self._trucks = [k for k, m in enumerate(fleet.models) if m.n_wheels == 4]
+        self._keep = [
+            np.array([KIND["truck18" if m.n_wheels == 4 else "quarter_car"] for m in fleet.models],
+                     dtype=np.int64),
+            np.asarray(fleet.first_wheel, dtype=np.int64),
+            np.array([ctypes.addressof(k.params) for k in kernels], dtype=np.int64),
+            np.array([ctypes.addressof(getattr(k, "prop", None) or k.maps) for k in kernels],
+                     dtype=np.int64),
+            np.array([k._state for k in kernels], dtype=np.int64),
+        ]  # fmt: skip
+        s = self.struct = _Fleet()
+        s.n_slots = len(fleet.models)
+        s.kind, s.first_wheel, s.params, s.maps, s.state = (a.ctypes.data for a in self._keep)
+        s.road = road_kernel.profile_address if road_kernel is not None else None
+        s.park_x = fleet.config.park_x
+        for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts"):
+            setattr(s, name, getattr(fleet, name).ctypes.data)  # in place: never rebound
+        self._ref = ctypes.byref(s)
+        self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _I], _I)
+        self._write = self.library.function("fleet_write", [_P, _P, _P, _P, _P], _I)
+        self._h = -1.0
+
+    def step(self, stepping: np.ndarray, x0: np.ndarray, x1: np.ndarray, v: np.ndarray,
+             y: np.ndarray, h: float, n_sub: int) -> int:  # fmt: skip
+        """``Fleet.step``'s sub-steps for the slots with ``stepping`` (int8); 0, or 1 + k for a
+        slot k with a bad input (nothing is checked before: the Python path names it)."""
+        models = self.fleet.models
+        if h != self._h:  # the quarter cars' maps depend on the sub-step only
+            for model in models:
+                if model.n_wheels == 1:
+                    model.kernel.use(h)
+            self._h = h
+        for k in self._trucks:  # the truck's propagators: at its speed's grid point
+            if stepping[k]:
+                models[k].kernel.use(h, float(v[k]))
+        return self._step(self._ref, stepping.ctypes.data, x0.ctypes.data, x1.ctypes.data,
+                          v.ctypes.data, y.ctypes.data, n_sub)  # fmt: skip
+
+    def write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> int:
+        """``Fleet._write`` for ``active`` (int8): 0, or 1 + k for a slot k with a bad input."""
+        self.struct.count_lo, self.struct.count_hi = self.fleet.count_on
+        return self._write(self._ref, active.ctypes.data, x.ctypes.data, v.ctypes.data,
+                           y.ctypes.data)  # fmt: skip
