@@ -84,6 +84,31 @@ def _choice(name: str, value: int, table: dict[int, str], component: str) -> str
     return table[value]
 
 
+def road_roughness(values: Mapping[str, Any], component: str = "Road") -> Roughness:
+    """The roughness of the road of parameter ``values`` (every name of ``ROAD_PARAMETERS``):
+    its year's phi(n0) by the deterioration model or as given, capped, and its class."""
+    v = {name: values[name] for name, *_ in ROAD_PARAMETERS}
+    if v["roughness_mode"] in (3, 4) and not 1 <= v["class_given"] <= 5:
+        raise ValueError(f"{component}: class_given = {v['class_given']!r} must be 1..5 (A..E)")
+    deterioration = None
+    if v["roughness_mode"] == 1:
+        deterioration = deterioration_from_params(
+            v["iri0"], v["eta"], v["snc"], v["esal0"], v["deterioration_form"]
+        )
+    if not math.isfinite(v["phi_n0_max"]):
+        raise ValueError(f"{component}: phi_n0_max = {v['phi_n0_max']!r} m^3 is not finite")
+    return resolve_roughness(
+        v["roughness_mode"],
+        year=v["year"],
+        alpha=v["alpha"],
+        deterioration=deterioration,
+        phi_n0=v["phi_n0_given"],
+        road_class=v["class_given"],
+        w=v["w"],
+        phi_n0_max=v["phi_n0_max"] if v["phi_n0_max"] > 0 else math.inf,
+    )
+
+
 def road_model(
     values: Mapping[str, Any],
     lane_y: tuple[float, ...] = LANES,
@@ -97,25 +122,7 @@ def road_model(
     (a CSV shipped inside the FMU).
     """
     v = {name: values[name] for name, *_ in ROAD_PARAMETERS}
-    if v["roughness_mode"] in (3, 4) and not 1 <= v["class_given"] <= 5:
-        raise ValueError(f"{component}: class_given = {v['class_given']!r} must be 1..5 (A..E)")
-    deterioration = None
-    if v["roughness_mode"] == 1:
-        deterioration = deterioration_from_params(
-            v["iri0"], v["eta"], v["snc"], v["esal0"], v["deterioration_form"]
-        )
-    if not math.isfinite(v["phi_n0_max"]):
-        raise ValueError(f"{component}: phi_n0_max = {v['phi_n0_max']!r} m^3 is not finite")
-    rough = resolve_roughness(
-        v["roughness_mode"],
-        year=v["year"],
-        alpha=v["alpha"],
-        deterioration=deterioration,
-        phi_n0=v["phi_n0_given"],
-        road_class=v["class_given"],
-        w=v["w"],
-        phi_n0_max=v["phi_n0_max"] if v["phi_n0_max"] > 0 else math.inf,
-    )
+    rough = road_roughness(v, component)
     coherence = _choice(
         "coherence_model", v["coherence_model"], dict(enumerate(COHERENCE_MODELS, 1)), component
     )

@@ -1,40 +1,49 @@
-"""FMU adapter of fmus/wheelloads/model.py: static + equivalent dynamic wheel loads of traffic.
+"""FMU adapter of fmus/wheelloads/fleet.py: the wheel loads of the traffic on the deck.
 
 Given the Traffic FMU's slots (active, x, v, y), outputs every wheel's contact point and its
-load on the deck: the static wheel load plus, with an EDWL ``database``, the dynamic load of
-single-vehicle coupled runs at that position and speed. Structural parameters
-(resources/structure.json): ``n_slots_heavy``, ``n_slots_light``, ``n_slots_car``, exactly as
-the Traffic FMU's. The variables are listed in docs/traffic_on_bridge.md.
+load on the deck: each vehicle's own dynamics on the FMU's road (``vehicles`` true: the
+equivalent dynamic wheel loads of the study, one-way coupled: the deck is rigid to them), or
+its static wheel loads at its nominal wheel positions (``vehicles`` false: the loads of the
+static response Rs). The road is the Road FMU's (the same parameters, prefixed ``road.``), the
+vehicles the Truck18 and QuarterCar FMUs' (prefixed ``heavy.``, ``light.``, ``car.``).
+
+Structural parameters (resources/structure.json): ``n_slots_heavy``, ``n_slots_light``,
+``n_slots_car``, exactly as the Traffic FMU's. The variables are listed in
+docs/traffic_on_bridge.md and docs/interfaces.md.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import Any
 
 import numpy as np
+from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
-from fmus.wheelloads.model import (
-    PARK_X,
-    TYPE_NAMES,
-    EdwlTable,
-    VehicleGeometry,
-    WheelLoadsModel,
-    default_geometries,
-)
+from fmus.road.parameters import ROAD_PARAMETERS, declare_road_parameters, road_model
+from fmus.vehicles.quarter_car import LIGHT_TRUCK
+from fmus.vehicles.QuarterCar import PARAMETERS as QUARTER_CAR
+from fmus.vehicles.Truck18 import PARAMETERS as TRUCK18
+from fmus.wheelloads.fleet import TYPE_NAMES, Fleet, FleetConfig
 
 DEFAULT_SLOTS = {"n_slots_heavy": 14, "n_slots_light": 20, "n_slots_car": 30}
+#: traffic type -> the prefix of its vehicles' parameters and their table (default, unit, text)
+VEHICLES = {
+    1: (TYPE_NAMES[1], {k: v for k, v in TRUCK18.items() if k != "seed"}),
+    2: (TYPE_NAMES[2], {k: (getattr(LIGHT_TRUCK, k), *v[1:]) for k, v in QUARTER_CAR.items()}),
+    3: (TYPE_NAMES[3], QUARTER_CAR),
+}
 
 
 class WheelLoads(VbiSlave):
-    """Wheel loads of the vehicles in traffic slots: static, or static + EDWL."""
+    """Wheel loads of the vehicles in traffic slots: their own dynamics, or static."""
 
     description = (
-        "Static and equivalent dynamic wheel loads (EDWL, Chen & Cai 2007) of the vehicles in "
-        "traffic slots, at their wheel positions, for the Bridge FMU's slots"
+        "Wheel loads of the traffic on the deck: each vehicle's own dynamics on the road "
+        "(equivalent dynamic wheel loads, one-way coupled), or static loads"
     )
     author = "vbi-cosim"
-    state_attributes = ()
+    state_attributes = ("fleet_state",)
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)
@@ -42,46 +51,31 @@ class WheelLoads(VbiSlave):
         for (key, _), value in zip(DEFAULT_SLOTS.items(), n, strict=True):
             if value < 0:
                 raise ValueError(f"WheelLoads: structure {key} = {value} must be >= 0")
-        self.n_slots = (n[0], n[1], n[2])
+        self.slot_types = tuple(t for t, count in zip((1, 2, 3), n, strict=True)
+                                for _ in range(count))  # fmt: skip
         p = self.add_parameter
-        p(
-            "database",
-            "",
-            "EDWL table (NPZ of orchestrator.studies.edwl); '': static only",
-            type_=str,
-        )
-        p("scale", 1.0, "Factor on the dynamic loads, e.g. sqrt(phi_t/phi_ref)", "1")
-        p("park_x", PARK_X, "Position of the wheels of an empty slot (off the deck)", "m")
-        self.wheel_params: dict[int, dict[str, np.ndarray]] = {}
-        for t, geometry in default_geometries().items():
-            name = TYPE_NAMES[t]
-            arrays = {}
-            for what, unit, text in (
-                ("static_load", "N", "Static wheel load, + down"),
-                ("offset", "m", "Wheel behind the front axle"),
-                ("lateral", "m", "Wheel left of the lane centre"),
-            ):
-                arrays[what] = self.add_array(
-                    f"{name}.wheel[{{}}].{what}",
-                    geometry.n_wheels,
-                    "parameter",
-                    unit,
-                    f"{name}: {text}",
-                )
-                arrays[what][:] = getattr(geometry, what)
-            self.wheel_params[t] = arrays
+        p("vehicles", True, "Each vehicle's own dynamics on the road (false: static loads)",
+          type_=bool)  # fmt: skip
+        p("seed", 1, "Seed of the trucks' S paths (each slot's truck its own, fleet.truck_seed)",
+          type_=int)  # fmt: skip
+        p("substep", 1e-3, "Longest integration step of a vehicle", "s")
+        p("park_x", -1000.0, "Position of the wheels of an empty slot (off the deck)", "m")
+        p("count_from", 0.0, "Start of the stretch where wheels are counted (lift-off)", "m")
+        p("count_to", 350.0, "End of the stretch where wheels are counted (lift-off)", "m")
+        declare_road_parameters(self, "road.")
+        for prefix, table in VEHICLES.values():
+            for name, (default, unit, text) in table.items():
+                type_ = int if isinstance(default, int) else float
+                p(f"{prefix}.{name}", default, f"{prefix}: {text}", unit, type_=type_)
 
-        n_all = sum(self.n_slots)
+        n_all = len(self.slot_types)
         self.active = self.add_input_array(
             "slot[{}].active", n_all, None, "Slot holds a vehicle", start=False, type_=bool
         )
         self.x = self.add_input_array("slot[{}].x", n_all, "m", "Front-axle position")
         self.v = self.add_input_array("slot[{}].v", n_all, "m/s", "Speed (>= 0)")
         self.y = self.add_input_array("slot[{}].y", n_all, "m", "Lateral lane-centre position")
-        n_w = sum(
-            count * default_geometries()[t].n_wheels
-            for t, count in zip((1, 2, 3), self.n_slots, strict=True)
-        )
+        n_w = sum(4 if t == 1 else 1 for t in self.slot_types)
         inputs = ["active", "x", "v", "y"]
         o = self.add_output_array
         self.wx = o("wheel[{}].x", n_w, "m", "Contact point along the road", depends_on=inputs)
@@ -92,44 +86,64 @@ class WheelLoads(VbiSlave):
         self.add_scalar(
             "n_active", "output", 0, "Active slots now", type_=int, depends_on=["active"]
         )
-        self.add_scalar(
-            "n_entries_heavy", "output", 0, "Tyre-path entries of the heavy trucks", type_=int
-        )
-        self.model: WheelLoadsModel | None = None
+        self.add_scalar("lift_off_steps", "output", 0,
+                        "Wheel-steps with no load (in the air) on the counted stretch",
+                        type_=int)  # fmt: skip
+        self.add_scalar("wheel_steps", "output", 0, "Wheel-steps on the counted stretch",
+                        type_=int)  # fmt: skip
+        self.fleet: Fleet | None = None
+        self._stepped = False  # until the first step, the vehicles follow the inputs set
 
     # ------------------------------------------------------------------ physics
-    def _database_path(self) -> Path:
-        path = Path(self.database)
-        if not path.is_absolute() and not path.is_file() and self.resources:
-            alt = Path(self.resources) / path
-            if alt.is_file():
-                return alt
-        return path
-
     def initialize(self) -> None:
-        geometries = {
-            t: VehicleGeometry(a["static_load"].copy(), a["offset"].copy(), a["lateral"].copy())
-            for t, a in self.wheel_params.items()
+        parameters = {
+            t: {name: getattr(self, f"{prefix}_{name}") for name in table}
+            for t, (prefix, table) in VEHICLES.items()
         }
-        table = None
-        if self.database.strip():
-            table = EdwlTable.load(self._database_path(), component="WheelLoads: database")
-        self.model = WheelLoadsModel(
-            self.n_slots, geometries, table, scale=float(self.scale), park_x=float(self.park_x)
-        )
-        self.n_entries_heavy = table.n_entries(1) if table is not None and 1 in table.dfz else 0
+        road = None
+        if self.vehicles:
+            values = {name: getattr(self, f"road_{name}") for name, *_ in ROAD_PARAMETERS}
+            road, _ = road_model(values, resources=self.resources, component="WheelLoads: road")
+        config = FleetConfig(
+            slot_types=self.slot_types, parameters=parameters, seed=int(self.seed),
+            substep=float(self.substep), park_x=float(self.park_x), dynamics=bool(self.vehicles),
+        )  # fmt: skip
+        self.fleet = Fleet(config, road)
+        self.fleet.count_on = (float(self.count_from), float(self.count_to))
+        self.fleet.use_outputs(self.wx, self.wy, self.fz, self.fy, self.fz_static)
+        if self.vehicles and self.fleet.kernel is None:
+            self.log(f"WheelLoads: the Python fleet runs: {self.fleet.kernel_reason}",
+                     Fmi2Status.ok)  # fmt: skip
         self.update_outputs()
 
     def update_outputs(self) -> None:
-        if self.model is None:
+        # Until the first step, the vehicles are placed in equilibrium where the slots say
+        # (the master sets the traffic's first values after initialisation); afterwards the
+        # outputs are those of the last step.
+        if self.fleet is None or self._stepped:
             return
-        r = self.model.evaluate(self.active, self.x, self.v, self.y)
-        self.wx[:], self.wy[:] = r.x, r.y
-        self.fz[:], self.fy[:], self.fz_static[:] = r.fz, r.fy, r.fz_static
-        self.n_active = int(np.count_nonzero(self.active))
+        self.fleet.place(np.asarray(self.active, dtype=bool), self.x, self.v, self.y)
+        self._publish()
 
     def advance(self, current_time: float, step_size: float) -> None:
-        # A map of the inputs with no state: the base class refreshes the outputs
-        # (update_outputs) whenever inputs change, before they are read. The step only checks
-        # the inputs, so that a bad one fails doStep even if no output is read.
-        self.model.check_inputs(np.asarray(self.active, dtype=bool), self.x, self.v, self.y)
+        self.fleet.step(step_size, np.asarray(self.active, dtype=bool), self.x, self.v, self.y)
+        self._stepped = True
+        self._publish()
+
+    def _publish(self) -> None:
+        self.n_active = int(np.count_nonzero(self.active))
+        self.lift_off_steps, self.wheel_steps = self.fleet.lift_off_steps, self.fleet.wheel_steps
+
+    # ------------------------------------------------------------------ FMU state
+    @property
+    def fleet_state(self) -> dict[str, Any] | None:
+        """The vehicles' states, saved and restored by get/set FMU state."""
+        if self.fleet is None:
+            return None
+        return {"fleet": self.fleet.get_state(), "stepped": self._stepped}
+
+    @fleet_state.setter
+    def fleet_state(self, state: dict[str, Any] | None) -> None:
+        if state is not None and self.fleet is not None:
+            self.fleet.set_state(state["fleet"])
+            self._stepped = state["stepped"]

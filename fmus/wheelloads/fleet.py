@@ -34,8 +34,15 @@ from fmus.vehicles.quarter_car import LIGHT_TRUCK, QuarterCarModel, QuarterCarPa
 from fmus.vehicles.truck18_model import Truck18Model, Truck18Params
 from fmus.wheelloads.fleet_kernel import FleetKernel
 
-#: traffic type -> the vehicle model that drives it
+#: traffic type -> its name and the vehicle model that drives it
+TYPE_NAMES = {1: "heavy", 2: "light", 3: "car"}
 MODELS = {1: "truck18", 2: "quarter_car", 3: "quarter_car"}
+
+
+def truck_seed(seed: int, slot: int) -> int:
+    """The S-path seed of the truck in traffic slot ``slot`` (1-based), from the fleet's
+    ``seed``: distinct per slot, and an FMI Integer (31 bits), as the Truck18 FMU takes it."""
+    return (int(seed) * 1_000_003 + int(slot)) % (1 << 31)
 
 
 @dataclass(frozen=True)
@@ -51,11 +58,15 @@ class FleetConfig:
         fields); missing ones keep the defaults: the paper's truck, light truck
         (``LIGHT_TRUCK``) and sedan (tables 3 and 4).
     seed : int
-        The trucks' S paths: slot k's truck draws from ``seed * 100003 + k``.
+        The trucks' S paths: slot k's truck draws from ``truck_seed(seed, k)``.
     substep : float
         Longest integration step of a vehicle, s (> 0).
     park_x : float
         Where the wheels of an empty slot are put, m (off every deck).
+    dynamics : bool
+        Drive each vehicle's dynamics; False: every wheel carries its static load at its
+        nominal place (the front axle's x minus its offset, the lane centre plus its lateral
+        offset), as the static response Rs wants.
     """
 
     slot_types: tuple[int, ...]
@@ -63,6 +74,7 @@ class FleetConfig:
     seed: int = 1
     substep: float = 1e-3
     park_x: float = -1000.0
+    dynamics: bool = True
 
     def check(self, component: str = "WheelLoads") -> None:
         bad = [t for t in self.slot_types if t not in MODELS]
@@ -81,7 +93,7 @@ def vehicle_model(
     if MODELS[vtype] == "truck18":
         values = {**parameters, "seed": int(seed)}
         return Truck18Model(Truck18Params(**values), f"{component} heavy", compiled=compiled)
-    name = {2: "light", 3: "car"}[vtype]
+    name = TYPE_NAMES[vtype]
     defaults = asdict(LIGHT_TRUCK) if vtype == 2 else {}  # the car's are QuarterCarParams'
     params = QuarterCarParams(**{**defaults, **parameters})
     return QuarterCarModel(params, f"{component} {name}", compiled=compiled)
@@ -123,7 +135,7 @@ class Fleet:
         self.component = component
         self.models = [
             vehicle_model(
-                t, config.parameters.get(t, {}), config.seed * 100003 + k + 1, component, compiled
+                t, config.parameters.get(t, {}), truck_seed(config.seed, k + 1), component, compiled
             )
             for k, t in enumerate(config.slot_types)
         ]
@@ -139,9 +151,26 @@ class Fleet:
         # wheel-steps in the air and wheel-steps counted, while a wheel is on count_on (m)
         self.counts = np.zeros(2, dtype=np.int64)
         self.count_on: tuple[float, float] = (0.0, math.inf)
-        kernel = FleetKernel(self) if compiled else None
+        # each wheel's slot and nominal geometry (the static loads' placement)
+        self.wheel_slot = np.repeat(np.arange(len(self.models)), counts)
+        self._offset = np.concatenate([m.wheel_offsets for m in self.models])
+        self._lateral = np.concatenate([m.wheel_lateral for m in self.models])
+        self._static = np.concatenate([static_loads(m) for m in self.models])
+        kernel = FleetKernel(self) if compiled and config.dynamics else None
         self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
         self.kernel = kernel if kernel is not None and kernel.available else None
+
+    def use_outputs(self, *arrays: np.ndarray) -> None:
+        """Write (wheel_x, wheel_y, fz, fy, fz_static) into these arrays from now on (an
+        FMU's own output arrays, so that nothing is copied per step)."""
+        names = ("wheel_x", "wheel_y", "fz", "fy", "fz_static")
+        for name, array in zip(names, arrays, strict=True):
+            if array.shape != (self.n_wheels,) or array.dtype != float:
+                raise ValueError(f"{self.component}: output array {name} has the wrong shape")
+            array[:] = getattr(self, name)
+            setattr(self, name, array)
+        if self.kernel is not None:
+            self.kernel.bind_outputs()
 
     @property
     def lift_off_steps(self) -> int:
@@ -170,7 +199,7 @@ class Fleet:
     def place(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
         """Put the vehicles of active slots on the road at rest in equilibrium (t = 0)."""
         for k, model in enumerate(self.models):
-            if active[k]:
+            if active[k] and self.config.dynamics:
                 self._activate(k, model, float(x[k]), float(v[k]), float(y[k]))
             self._x[k] = x[k]
         self._active[:] = np.asarray(active, dtype=bool)
@@ -191,6 +220,10 @@ class Fleet:
             raise ValueError(f"{self.component}: step size dt = {dt!r} s must be > 0")
         n_sub = max(1, math.ceil(dt / self.config.substep - 1e-9))
         active = np.asarray(active, dtype=bool)
+        if not self.config.dynamics:
+            self._x[:], self._active[:] = x, active
+            self._write(active, x, v, y)
+            return
         stepping = active & self._active  # on the road before and after: they drive
         for k in np.flatnonzero(active != self._active):  # arrivals and departures
             model = self.models[k]
@@ -223,6 +256,9 @@ class Fleet:
     def _write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
         """The wheels' contact points and loads now (the state on the road at x)."""
         active = np.asarray(active, dtype=bool)
+        if not self.config.dynamics:
+            self._write_static(active, x, y)
+            return
         if self.kernel is not None and not self.kernel.write(active.view(np.int8), x, v, y):
             return
         lo, hi = self.count_on
@@ -241,6 +277,14 @@ class Fleet:
             self.fz_static[w] = static_loads(model)
             on = (xs >= lo) & (xs <= hi)
             self.counts += (int((on & (fz <= 0.0)).sum()), int(on.sum()))
+
+    def _write_static(self, active: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+        on = active[self.wheel_slot]
+        self.wheel_x[:] = np.where(on, x[self.wheel_slot] - self._offset, self.config.park_x)
+        self.wheel_y[:] = np.where(on, y[self.wheel_slot] + self._lateral, 0.0)
+        self.fz_static[:] = np.where(on, self._static, 0.0)
+        self.fz[:] = self.fz_static
+        self.fy[:] = 0.0
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, Any]:

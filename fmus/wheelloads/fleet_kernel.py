@@ -65,12 +65,16 @@ class FleetKernel:
         s.kind, s.first_wheel, s.params, s.maps, s.state = (a.ctypes.data for a in self._keep)
         s.road = road_kernel.profile_address if road_kernel is not None else None
         s.park_x = fleet.config.park_x
-        for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts"):
-            setattr(s, name, getattr(fleet, name).ctypes.data)  # in place: never rebound
+        self.bind_outputs()
         self._ref = ctypes.byref(s)
         self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _I], _I)
         self._write = self.library.function("fleet_write", [_P, _P, _P, _P, _P], _I)
         self._h = -1.0
+
+    def bind_outputs(self) -> None:
+        """Point the struct at the fleet's output arrays (updated in place)."""
+        for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts"):
+            setattr(self.struct, name, getattr(self.fleet, name).ctypes.data)
 
     def step(self, stepping: np.ndarray, x0: np.ndarray, x1: np.ndarray, v: np.ndarray,
              y: np.ndarray, h: float, n_sub: int) -> int:  # fmt: skip

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 from fmus.bridge.model import BridgeModel
 from fmus.bridge.params import FIVE_SPAN_SPANS
-from fmus.wheelloads.model import TYPE_NAMES
+from fmus.wheelloads.fleet import TYPE_NAMES
 from orchestrator.paths import SSP_DIR
 from orchestrator.ssp import read_ssv
 

@@ -1,4 +1,4 @@
-"""The domain subcommands of ``vbi``: figures, traffic-bridge systems, EDWL databases, the study.
+"""The domain subcommands of ``vbi``: figures, traffic-bridge systems, the study.
 
 Each entry of ``COMMANDS`` is ``name: (help, (configure(parser), run(args) -> exit code))``,
 merged into the CLI by ``orchestrator.cli``. The arguments are declared here; each command's
@@ -77,13 +77,7 @@ def _configure_system(p: argparse.ArgumentParser) -> None:
                         "paper's table 1, default) or traffic_uncalibrated")  # fmt: skip
     t.add_argument("--path", choices=["coupled", "edwl"], default="edwl")
     _road_arguments(t)
-    t.add_argument("--database", type=Path, default=None, help="EDWL database (vbi edwl build)")
-    t.add_argument(
-        "--scale",
-        type=float,
-        default=None,
-        help="WheelLoads scale (default sqrt(phi / phi of the database's road))",
-    )
+    t.add_argument("--tyre-seed", type=int, default=1, help="seed of the trucks' S paths")
     t.add_argument("--stop", type=float, default=60.0, help="stop time, s")
     t.add_argument("--step", type=float, default=None,
                    help="communication step, s (default 1 ms coupled, 5 ms EDWL)")  # fmt: skip
@@ -95,18 +89,10 @@ def _configure_system(p: argparse.ArgumentParser) -> None:
 
 def _run_system(args: argparse.Namespace) -> int:
     from orchestrator.studies.catalogue import SCENARIOS
-    from orchestrator.studies.edwl import Database
     from orchestrator.studies.systems import traffic_system
 
     rho = args.rho if args.rho is not None else SCENARIOS[args.scenario or "median"]
     road = _road(args)
-    scale = args.scale
-    database = None if args.database is None else Database.load(args.database)
-    if args.path == "edwl":
-        if database is None:
-            raise VbiError("vbi system traffic: --path edwl needs --database (vbi edwl build)")
-        if scale is None:
-            scale = database.scale_for(road)
     step = args.step or (1e-3 if args.path == "coupled" else 5e-3)
     counts = [args.slots_heavy, args.slots_light, args.slots_car]
     n_slots = None
@@ -116,9 +102,8 @@ def _run_system(args: argparse.Namespace) -> int:
         n_slots = dict(zip(("n_slots_heavy", "n_slots_light", "n_slots_car"), counts, strict=True))
     name = f"traffic_r{rho:g}_s{args.seed}_{args.path}"
     builder = traffic_system(
-        name, rho=rho, seed=args.seed, path=args.path, road=road, database=database,
-        scale=1.0 if scale is None else scale, stop=args.stop, step=step, n_slots=n_slots,
-        traffic_set=args.traffic_set,
+        name, rho=rho, seed=args.seed, path=args.path, road=road, stop=args.stop, step=step,
+        n_slots=n_slots, tyre_seed=args.tyre_seed, traffic_set=args.traffic_set,
     )  # fmt: skip
     out = args.out or results_dir() / "systems" / f"{name}.ssd"
     path = builder.write(out)
@@ -145,79 +130,6 @@ def write_scenario_ssv(builder: object, path: Path) -> Path:
                 params[f"{inst}.{key}"] = value
     write_ssv(params, path, name=path.stem)
     return path
-
-
-# ------------------------------------------------------------------ vbi edwl
-def _configure_edwl(p: argparse.ArgumentParser) -> None:
-    sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
-    b = sub.add_parser("build", help="single-vehicle runs -> dynamic wheel loads (NPZ)")
-    _road_arguments(b)
-    # defaults: the full grid's (edwl.DatabaseGrid)
-    b.add_argument("--speeds", help="m/s, comma-separated (default 7.5,15,22.5,30,37.5)")
-    b.add_argument("--lanes", help="default 1,2")
-    b.add_argument("--types", help="1 heavy truck, 2 light truck, 3 car (default 1,2,3)")
-    b.add_argument("--tyre-seeds", help="Truck18 seeds of the entries (default 101,102)")
-    b.add_argument(
-        "--coupled-types",
-        help="types run over the bridge, fully coupled (default 1); the others over a rigid "
-        "deck (their loads feel the bridge by ~1 %% rms, docs/traffic_on_bridge.md section 3)",
-    )  # fmt: skip
-    b.add_argument("--workers", type=int, default=2, help="Dask worker processes")
-    b.add_argument("--serial", action="store_true", help="no Dask: one case after the other")
-    b.add_argument(
-        "--engine", choices=("direct", "fmu"), default="direct",
-        help="direct: the FMUs' physics stepped in process (default, 2-3x faster); fmu: the "
-        "FMUs through the master (same loads to 5e-5 of their peak)",
-    )  # fmt: skip
-    b.add_argument("--out", type=Path, default=None, help="NPZ (default ./results/edwl/...)")
-    b.add_argument("--no-progress", action="store_true")
-    i = sub.add_parser("info", help="what an EDWL database holds and how it was built")
-    i.add_argument("database", type=Path)
-
-
-def _numbers(text: str, kind: type, option: str) -> tuple:
-    """The comma-separated numbers of a command-line option; a one-line error naming it."""
-    try:
-        return tuple(kind(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise VbiError(f"vbi edwl build: {option} {text!r} is not a comma-separated list of "
-                       f"{'integers' if kind is int else 'numbers'}") from None  # fmt: skip
-
-
-def _run_edwl(args: argparse.Namespace) -> int:
-    from orchestrator.studies.edwl import Database, DatabaseGrid
-    from orchestrator.studies.edwl_build import build_database
-
-    if args.action == "info":
-        database = Database.load(args.database)
-        m, table = database.meta, database.table
-        print(f"{args.database}: road {m['road']}, spans {m['spans']} m")
-        print(
-            f"  speeds {m['speeds']} m/s, lanes {m['lanes']}, types {m['types']}, "
-            f"tyre seeds {m['tyre_seeds']}, smooth-road part for types {m['smooth_types']}, "
-            f"over the bridge for types {list(database.coupled_types)} (the others over a "
-            "rigid deck)"
-        )
-        print(f"  x {table.x[0]:g} .. {table.x[-1]:g} m every {table.dx:g} m, step {m['step']} s")
-        build = m.get("build", {})
-        if build:
-            engine = build.get("engine", "fmu")  # databases before the direct engine: fmu
-            print(f"  built in {build['wall_time_s']:.0f} s ({build['mode']}, {engine} engine)")
-        return 0
-    road = _road(args)
-    out = args.out or results_dir() / "edwl" / (
-        f"road-s{args.road_seed}-" + "-".join(f"{k}{v}" for k, v in road.items() if k != "seed")
-        + ".npz"
-    )  # fmt: skip
-    options = {"speeds": float, "lanes": int, "types": int, "tyre_seeds": int, "coupled_types": int}
-    grid = DatabaseGrid(**{
-        name: _numbers(getattr(args, name), kind, "--" + name.replace("_", "-"))
-        for name, kind in options.items() if getattr(args, name) is not None
-    })  # fmt: skip
-    database = build_database(out, road, grid, serial=args.serial, n_workers=args.workers,
-                              progress=not args.no_progress, engine=args.engine)  # fmt: skip
-    print(database.path)
-    return 0
 
 
 # ------------------------------------------------------------------ vbi study
@@ -318,10 +230,6 @@ COMMANDS = {
     "system": (
         "write the SSD of a system: traffic on the 5-span bridge (coupled or EDWL)",
         (_configure_system, _run_system),
-    ),
-    "edwl": (
-        "EDWL database: build it from single-vehicle runs, or show what it holds",
-        (_configure_edwl, _run_edwl),
     ),
     "study": (
         "the service-year impact-factor study (grid on Dask, resumable, HTML report)",

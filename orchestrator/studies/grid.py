@@ -188,15 +188,11 @@ class StudyGrid:
         return to_jsonable(asdict(self))
 
 
-#: the README's main job: a few years, one α, one ρ, two traffic seeds on one road (one EDWL
-#: database to build), the quick database grid and 30 s of traffic per case. Four years, all
-#: inside the EDWL path's validity (1-10): enough for the fit. Later years are flagged on this
-#: path and give no number (the full grid shows them); a fifth, flagged year cost 20 % of the
-#: cases. Wall times in the README; most of it is the database, built once into the cache
+#: the README's main job: the paper's table 5 — every service year, the three growth rates, at
+#: the median occupancy, three replicates (each its own road and traffic), 40 s of traffic
 QUICK_GRID = StudyGrid(
-    years=(1, 4, 7, 10),
-    alphas=(0.0,),
+    years=tuple(range(1, 21)),
+    alphas=(0.0, 0.03, 0.05),
     rhos=(0.15,),
-    seeds=(0, 1),
-    options={"edwl_grid": "quick", "duration": 30.0, "one_road": True},
+    seeds=(0, 1, 2),
 )

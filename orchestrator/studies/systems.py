@@ -11,17 +11,14 @@ docs/conventions.md; a vehicle is connected as its interface contract says
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from fmus.traffic.model import TrafficConfig, TrafficModel, slot_demand
-from fmus.wheelloads.model import WheelLoadsModel, default_geometries
+from fmus.wheelloads.fleet import Fleet, FleetConfig, truck_seed
 from orchestrator.compose import SystemBuilder
 from orchestrator.errors import VbiError
 from orchestrator.studies.catalogue import (
@@ -31,6 +28,7 @@ from orchestrator.studies.catalogue import (
     ROAD,
     SLOT_KEYS,
     TRAFFIC,
+    TYPE_NAMES,
     TYPE_OF_MODEL,
     TYPES,
     VERIFICATION_DIR,
@@ -38,14 +36,6 @@ from orchestrator.studies.catalogue import (
     WHEELS,
     ssv,
     vehicle_parameters,
-)
-from orchestrator.studies.edwl import (
-    TYRE_SEEDS,
-    Database,
-    EdwlCase,
-    differing_keys,
-    road_differences,
-    vehicle_defaults,
 )
 from orchestrator.validate import CONTRACT, Need
 
@@ -166,25 +156,6 @@ def _convoy_text(convoy: Sequence[tuple[int, int, float, float]]) -> str:
     return ";".join(f"{t}:{lane}:{v!r}:{x0!r}" for t, lane, v, x0 in convoy)
 
 
-def single_vehicle_system(case: EdwlCase) -> SystemBuilder:
-    """The system of one EDWL database run: one vehicle, the road, the bridge (convoy_system)."""
-    x0 = -case.approach
-    x_end = float(case.grid[-1])
-    vehicle = Vehicle(TYPES[case.vtype].model, case.vehicle_parameters(), lane=case.lane,
-                      speed=case.speed, x0=x0, vtype=case.vtype)  # fmt: skip
-    return convoy_system(
-        f"edwl_{case.case_id}",
-        [vehicle],
-        stop=case.stop_time,
-        step=case.step,
-        spans=list(case.spans),
-        bridge_parameters=json.loads(case.bridge),
-        road_parameters=None if case.smooth else json.loads(case.road),
-        zone=(x0 - 1.0, x_end + 1.0),
-        deck=not case.rigid_deck,
-    )
-
-
 # ------------------------------------------------------------------------ verification cases
 FRYBA_LOAD = 100_000.0  # N; the DAF does not depend on it
 
@@ -257,11 +228,13 @@ def write_verification_systems(folder: Path = VERIFICATION_DIR) -> list[Path]:
 
 # ------------------------------------------------------------------------ traffic on the bridge
 # Stochastic traffic on the 5-span bridge, two ways (docs/traffic_on_bridge.md):
-#   coupled:  Traffic -> one vehicle FMU per slot <-> Road, Bridge (every vehicle dynamic)
-#   edwl:     Traffic -> WheelLoads (static + EDWL database) -> Bridge (the only dynamic model)
-# Both also feed a WheelLoads with static loads only, or its Fz_static outputs, to a second
-# Bridge ``bridge_static`` (one mode: only its exact static solution is used) whose
-# span[j].w_mid_static is Rs(t), the static response to the static wheel loads.
+#   coupled:  Traffic -> one vehicle FMU per slot <-> Road, Bridge (every vehicle dynamic, the
+#             deck's motion fed back to the vehicles)
+#   edwl:     Traffic -> WheelLoads (each vehicle's own dynamics on the road of the case, the
+#             deck rigid to them: the equivalent dynamic wheel loads) -> Bridge
+# Both also feed the static wheel loads (a WheelLoads with static loads only, or the EDWL
+# one's Fz_static outputs) to a second Bridge ``bridge_static`` (one mode: only its exact
+# static solution is used) whose span[j].w_mid_static is Rs(t), the static response.
 #: modelled zone: vehicles start 150 m before the deck (4 s at the top speed) and leave it
 #: when a truck's rear axle is 5 m past the end; the CA itself runs the whole 2362.5 m ring
 TRAFFIC_ZONE = (-150.0, 360.0)
@@ -315,12 +288,10 @@ def traffic_system(
     seed: int,
     path: str,
     road: dict[str, Any],
-    database: Database | None,
-    scale: float = 1.0,
     stop: float,
     step: float,
     n_slots: dict[str, int] | None = None,
-    tyre_seeds: tuple[int, ...] | None = None,
+    tyre_seed: int = 1,
     zone: tuple[float, float] = TRAFFIC_ZONE,
     bridge_parameters: dict[str, Any] | None = None,
     traffic_overrides: dict[str, Any] | None = None,
@@ -331,20 +302,18 @@ def traffic_system(
     Parameters
     ----------
     path : "coupled" | "edwl"
-        Every vehicle its own FMU through road and bridge, or the WheelLoads FMU with the EDWL
-        ``database`` (built by ``orchestrator.studies.edwl_build.build_database`` for this
-        road's seed) scaled by ``scale`` (sqrt(phi_t / phi_ref)).
+        Every vehicle its own FMU through road and bridge, or the WheelLoads FMU driving each
+        vehicle on the road, its loads put on the bridge (one-way).
     road : dict
-        Road FMU parameters (coupled path; for the EDWL path they must agree with the
-        database's road in everything but the roughness level).
+        Road FMU parameters: the road both paths drive.
     stop, step : float
         Experiment stop time and communication step, s.
     n_slots : dict or None
         ``n_slots_heavy``, ``n_slots_light``, ``n_slots_car``; None: sized by
         ``traffic_slots`` for this run.
-    tyre_seeds : tuple of int or None
-        Truck18 seeds per tyre-path entry (coupled path: slot k's truck gets entry k mod n);
-        default the database's, else ``edwl.TYRE_SEEDS``.
+    tyre_seed : int
+        The trucks' S paths: slot k's truck draws from ``fleet.truck_seed(tyre_seed, k)`` on
+        both paths, so both see the same trucks.
     traffic_overrides : dict or None
         Further Traffic FMU parameters (e.g. ``{"p_slow": 0.0}``: no random slowing, so free
         traffic keeps its speed).
@@ -353,8 +322,8 @@ def traffic_system(
     """
     traffic = {**traffic_parameters(rho, seed, zone, traffic_set), **(traffic_overrides or {})}
     slots = dict(n_slots) if n_slots is not None else traffic_slots(traffic, stop)
-    return _traffic_bridge_system(name, traffic, slots, path=path, road=road, database=database,
-                                  scale=scale, stop=stop, step=step, tyre_seeds=tyre_seeds,
+    return _traffic_bridge_system(name, traffic, slots, path=path, road=road, stop=stop,
+                                  step=step, tyre_seed=tyre_seed,
                                   bridge_parameters=bridge_parameters)  # fmt: skip
 
 
@@ -364,12 +333,10 @@ def convoy_traffic_system(
     *,
     path: str,
     road: dict[str, Any],
-    database: Database | None,
-    scale: float = 1.0,
     stop: float,
     step: float,
     zone: tuple[float, float] = TRAFFIC_ZONE,
-    tyre_seeds: tuple[int, ...] | None = None,
+    tyre_seed: int = 1,
     bridge_parameters: dict[str, Any] | None = None,
     spans: Sequence[float] | None = None,
 ) -> SystemBuilder:
@@ -387,8 +354,8 @@ def convoy_traffic_system(
     }
     types = [int(c[0]) for c in convoy]
     slots = {k: types.count(t) for k, t in zip(SLOT_KEYS, TYPES, strict=True)}
-    return _traffic_bridge_system(name, traffic, slots, path=path, road=road, database=database,
-                                  scale=scale, stop=stop, step=step, tyre_seeds=tyre_seeds,
+    return _traffic_bridge_system(name, traffic, slots, path=path, road=road, stop=stop,
+                                  step=step, tyre_seed=tyre_seed,
                                   bridge_parameters=bridge_parameters, spans=spans)  # fmt: skip
 
 
@@ -399,11 +366,9 @@ def _traffic_bridge_system(
     *,
     path: str,
     road: dict[str, Any],
-    database: Database | None,
-    scale: float,
     stop: float,
     step: float,
-    tyre_seeds: tuple[int, ...] | None,
+    tyre_seed: int,
     bridge_parameters: dict[str, Any] | None,
     spans: Sequence[float] | None = None,
 ) -> SystemBuilder:
@@ -413,56 +378,38 @@ def _traffic_bridge_system(
     bridge = dict(ssv("bridge_5span") if bridge_parameters is None else bridge_parameters)
     slots = {k: int(n_slots.get(k, 0)) for k in SLOT_KEYS}
     types = [t for t, k in zip(TYPES, SLOT_KEYS, strict=True) for _ in range(slots[k])]
-    wheels = vehicle_defaults()
-    n_wheels = sum(wheels[t].n_wheels for t in types)
+    n_wheels = sum(WHEELS[TYPES[t].model] for t in types)
     if n_wheels == 0:
         raise VbiError(f"traffic system {name}: no slots ({slots})")
-    if path == "edwl" and database is None:
-        raise VbiError(f"traffic system {name}: the EDWL path needs a database")
-    if database is not None:
-        # the coupled path takes the database's tyre seeds, so both paths see the same trucks
-        differ = road_differences(database.road, road)
-        if differ:
-            raise VbiError(f"traffic system {name}: road differs from the database's "
-                           f"{database.path} in {differ} (only the roughness may "
-                           "differ)")  # fmt: skip
-        if database.meta["spans"] != spans or differing_keys(database.meta["bridge"], bridge):
-            raise VbiError(f"traffic system {name}: bridge differs from the one the database "
-                           f"{database.path} was built on")  # fmt: skip
-    if tyre_seeds is None:
-        tyre_seeds = tuple(database.meta["tyre_seeds"]) if database is not None else TYRE_SEEDS
 
     b = SystemBuilder(name, stop, step)
     traffic = {"bridge_length": sum(spans), **traffic}
     b.add("traffic", TRAFFIC, traffic, slots, role="traffic")
     bridge_structure = {"n_slots": n_wheels, "spans": spans}
     # both bridges start in static equilibrium under the t = 0 loads (_initial_deck_loads)
-    start = _traffic_start(traffic, slots)
-    static_bridge = {**bridge, **_initial_deck_loads(start, None, 1.0), "n_modes_max": 1}
-    if path == "edwl":
-        bridge = {**bridge, **_initial_deck_loads(start, database, scale)}
-    else:
-        bridge = {**bridge, **{k: v for k, v in static_bridge.items() if k != "n_modes_max"}}
+    start = _initial_deck_loads(_traffic_start(traffic, slots), types)
+    static_bridge = {**bridge, **start, "n_modes_max": 1}
+    bridge = {**bridge, **start}
+    wheelloads = wheelloads_parameters(road, tyre_seed, spans, vehicles=path == "edwl")
     if path == "coupled":
         # document order = Gauss-Seidel order in the loop: vehicles, road, bridge (as in
-        # convoy_system, so a database run and a coupled traffic run step alike)
+        # convoy_system)
         for k, t in enumerate(types, start=1):
             params = vehicle_parameters(t)
             if TYPES[t].model == "truck18":
-                params["seed"] = int(tyre_seeds[k % len(tyre_seeds)])
+                params["seed"] = truck_seed(tyre_seed, k)
             b.add(f"vehicle{k}", ADAPTERS[TYPES[t].model], params, role="vehicle")
         b.add("road", ROAD, dict(road), {"n_points": n_wheels}, role="road")
         b.add("bridge", BRIDGE, bridge, bridge_structure, role="bridge")
         peers = {"traffic": "traffic", "bridge": "bridge", "road": "road"}
         point = 1
         for k, t in enumerate(types, start=1):
-            n = wheels[t].n_wheels
+            n = WHEELS[TYPES[t].model]
             wire_vehicle(b, f"vehicle{k}", k, range(point, point + n), peers)
             point += n
-        b.add("wheelloads", WHEELLOADS, {"database": ""}, slots)
+        b.add("wheelloads", WHEELLOADS, wheelloads, slots)
     else:
-        parameters = {"database": str(database.path.resolve()), "scale": float(scale)}
-        b.add("wheelloads", WHEELLOADS, parameters, slots)
+        b.add("wheelloads", WHEELLOADS, wheelloads, slots)
         b.add("bridge", BRIDGE, bridge, bridge_structure, role="bridge")
     for k in range(1, len(types) + 1):
         for var in ("active", "x", "v", "y"):
@@ -479,35 +426,45 @@ def _traffic_bridge_system(
     return b
 
 
+def wheelloads_parameters(
+    road: dict[str, Any], tyre_seed: int, spans: Sequence[float], vehicles: bool = True
+) -> dict[str, Any]:
+    """The WheelLoads FMU's parameters: the road (``road.*``), each type's vehicle parameter
+    set (``heavy.*``, ``light.*``, ``car.*``), the trucks' seed, the deck (where lift-off is
+    counted); ``vehicles`` False: static loads only (no road needed)."""
+    out: dict[str, Any] = {"vehicles": bool(vehicles), "seed": int(tyre_seed),
+                           "count_from": 0.0, "count_to": float(sum(spans))}  # fmt: skip
+    if vehicles:
+        out.update({f"road.{k}": v for k, v in road.items()})
+    for t in TYPES:
+        params = vehicle_parameters(t)
+        params.pop("seed", None)  # the FMU seeds each slot's truck
+        out.update({f"{TYPE_NAMES[t]}.{k}": v for k, v in params.items()})
+    return out
+
+
 def _traffic_start(traffic: dict[str, Any], slots: dict[str, int]) -> TrafficModel:
     """The Traffic FMU's model at t = 0 (the same config, so the same vehicles in the slots)."""
     cfg = TrafficConfig.from_parameters(dict(traffic))
     return TrafficModel(cfg, tuple(int(slots[k]) for k in SLOT_KEYS))
 
 
-def _initial_deck_loads(
-    start: TrafficModel, database: Database | None, scale: float
-) -> dict[str, Any]:
-    """Start values that put the dynamic bridge in static equilibrium under the t = 0 loads.
+def _initial_deck_loads(start: TrafficModel, types: list[int]) -> dict[str, Any]:
+    """Start values that put a bridge in static equilibrium under the t = 0 loads.
 
     The CA starts with vehicles already on the deck; a deck at rest under suddenly applied
     loads would overshoot (up to twice the static deflection) and ring for tens of seconds at
     2 % damping. The master sets coupled inputs only after initialisation, so the t = 0 wheel
-    positions and loads are computed here, from the traffic model and the wheel geometry the
-    FMUs use, bound as the bridge's input start values, with ``start_static``. Coupled
-    vehicles start on their static equilibrium, so their t = 0 loads are the static ones.
+    positions and static loads are computed here, by the fleet the WheelLoads FMU runs (its
+    static loads: every vehicle starts in static equilibrium), bound as the bridge's input
+    start values, with ``start_static``.
     """
-    table = None if database is None else database.table
-    counts = start.slots.n_slots
-    loads = WheelLoadsModel(counts, default_geometries(), table, scale=scale).evaluate(
-        start.active, start.x, start.v, start.y
-    )
+    fleet = Fleet(FleetConfig(slot_types=tuple(types), dynamics=False), road=None)
+    fleet.place(start.active, start.x, start.v, start.y)
     values: dict[str, Any] = {"start_static": True}
-    fz = loads.fz if table is not None else loads.fz_static
-    fy = loads.fy if table is not None else np.zeros_like(loads.fy)
-    for j in range(loads.x.size):
-        values[f"slot[{j + 1}].x"] = float(loads.x[j])
-        values[f"slot[{j + 1}].y"] = float(loads.y[j])
-        values[f"slot[{j + 1}].Fz"] = float(fz[j])
-        values[f"slot[{j + 1}].Fy"] = float(fy[j])
+    for j in range(fleet.n_wheels):
+        values[f"slot[{j + 1}].x"] = float(fleet.wheel_x[j])
+        values[f"slot[{j + 1}].y"] = float(fleet.wheel_y[j])
+        values[f"slot[{j + 1}].Fz"] = float(fleet.fz_static[j])
+        values[f"slot[{j + 1}].Fy"] = 0.0
     return values

@@ -23,9 +23,8 @@ PACKAGES = ("fmus", "orchestrator")
 #: orchestrator/studies/, bottom to top: a module imports only from layers below its own
 STUDY_LAYERS = (
     ("catalogue", "impact", "grid"),
-    ("edwl", "road_figures", "traffic_figures", "interfaces"),
+    ("road_figures", "traffic_figures", "interfaces"),
     ("systems",),
-    ("edwl_build",),
     ("cases", "analysis"),
     ("report",),
     ("study",),
