@@ -75,11 +75,16 @@ static void default_environment(void) {
 }
 
 /* pythonfmu 0.7 at exit: an exit handler destroys its static shared_ptr<PyState>, then its
- * ELF destructor finalizePythonInterpreter() resets the same, already destroyed, pointer: a
- * double free that aborts a C host after its last FMI call ("free(): corrupted unsorted
- * chunks"). Our handler, registered after pythonfmu's, runs first and empties that pointer
- * (leaking the object at exit), so both become no-ops. The variable is local to pythonfmu's
- * library, so its address comes from the library's ELF symbol table; not found: no change. */
+ * ELF destructor finalizePythonInterpreter() resets the same, already destroyed, pointer and
+ * so decrements a reference count inside the freed block. In every host, Python ones (fmpy,
+ * our master, Dask workers) included: where the freed block sits in one of malloc's lists,
+ * that write corrupts the list and a later free aborts the process ("free(): corrupted
+ * unsorted chunks", "corrupted double-linked list"); elsewhere it passes unnoticed, so the
+ * abort comes and goes with the heap's layout. Our handler, registered after pythonfmu's,
+ * runs first and empties that pointer (leaking the object at exit), so both become no-ops; if
+ * the host unloads this shim early (fmpy's freeInstance), it runs then, with the same effect.
+ * The variable is local to pythonfmu's library, so its address comes from the library's ELF
+ * symbol table; not found (another pythonfmu build): no change. */
 static void *pystate_slot = NULL;
 
 static void find_pystate(const char *file) {
@@ -150,10 +155,8 @@ __attribute__((constructor)) static void vbi_pyshim_load(void) {
         snprintf(problem, sizeof problem, "vbi pyshim: %s", dlerror());
         return;
     }
-    if (own_python) {
-        find_pystate(path);
-        if (pystate_slot) atexit(forget_pystate);
-    }
+    find_pystate(path);
+    if (pystate_slot) atexit(forget_pystate);
 }
 
 static void *target(const char *name) {
