@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import math
 import os
 import sys
 import time
@@ -16,7 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from orchestrator.errors import VbiError
+from orchestrator.errors import VbiError, describe_os_error
 
 # One BLAS thread per process (before numpy loads): the FE and modal solves are small and on a
 # 2-core machine threads only contend; sweeps get their parallelism from processes.
@@ -148,80 +149,115 @@ def run_system(
     order: list[str] | None = None,
     progress: bool = False,
 ) -> dict[str, Any]:
-    """Run one system into ``out``: results.csv/.parquet, summary.json, manifest.json."""
+    """Run one system into ``out``: results.csv/.parquet, summary.json, manifest.json.
+
+    The folder holds one run (``orchestrator.record.RunFolder``): this run's files replace the
+    previous run's, including after a failure in the co-simulation (its partial results and a
+    failed manifest). A run that fails before recording its first row leaves an earlier run in
+    ``out`` as it was; so does a run that cannot write its files (a full disk).
+    """
     from orchestrator.compose import ensure_fmus
+    from orchestrator.interrupt import Interrupted, check, deferred_signals
     from orchestrator.master import CoSimulation, MasterOptions, parse_assignment
-    from orchestrator.record import Recorder, file_hash, write_manifest
+    from orchestrator.record import Recorder, RunFolder, file_hash, write_manifest
     from orchestrator.ssp import read_system
 
+    if output_interval is not None and not (math.isfinite(output_interval) and output_interval > 0):
+        raise VbiError(f"--output-interval {output_interval!r}: must be a positive time in s")
     started = time.perf_counter()
     manifest: dict[str, Any] = {"system": str(system_path), "status": "failed"}
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    folder = RunFolder(out)
+    recorder = None
+    write_error: OSError | None = None
     try:
-        system = read_system(system_path)
-        ensure_fmus(system)
-        manifest["ssp_hash"] = file_hash(Path(system.source)) if system.source else None
-        manifest["fmu_hashes"] = {
-            n: file_hash(Path(c.source_path))
-            for n, c in system.components.items()
-            if c.source_path and Path(c.source_path).is_file()
-        }
-        overrides = {}
-        for text in sets or []:
-            inst, var, value = parse_assignment(text)
-            overrides[(inst, var)] = value
-        options = MasterOptions(
-            step=step if step is not None else (system.step_size or 1e-3),
-            start=start if start is not None else system.start_time,
-            stop=stop if stop is not None else (system.stop_time or 1.0),
-            algorithm=algorithm,
-            extrapolation=extrapolation,
-            iterations=iterations,
-            order=order,
-        )
-        manifest["options"] = vars(options)
-        sim = CoSimulation(system, options, overrides)
-        manifest["order"] = sim.order
-        patterns = record or [
-            f"{i}.{v.name}"
-            for i in sim.order
-            for v in sim.descriptions[i].variables.values()
-            if v.causality == "output"
-        ]
-        bar = None
-        callback = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(
-                total=options.stop - options.start,
-                unit="s",
-                desc=system.name,
-                bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]",
+        with deferred_signals():
+            system = read_system(system_path)
+            ensure_fmus(system)
+            manifest["ssp_hash"] = file_hash(Path(system.source)) if system.source else None
+            manifest["fmu_hashes"] = {
+                n: file_hash(Path(c.source_path))
+                for n, c in system.components.items()
+                if c.source_path and Path(c.source_path).is_file()
+            }
+            overrides = {}
+            for text in sets or []:
+                inst, var, value = parse_assignment(text)
+                overrides[(inst, var)] = value
+            options = MasterOptions(
+                step=step if step is not None else (system.step_size or 1e-3),
+                start=start if start is not None else system.start_time,
+                stop=stop if stop is not None else (system.stop_time or 1.0),
+                algorithm=algorithm,
+                extrapolation=extrapolation,
+                iterations=iterations,
+                order=order,
             )
+            manifest["options"] = vars(options)
+            sim = CoSimulation(system, options, overrides)
+            manifest["order"] = sim.order
+            patterns = record or [
+                f"{i}.{v.name}"
+                for i in sim.order
+                for v in sim.descriptions[i].variables.values()
+                if v.causality == "output"
+            ]
+            bar = None
+            if progress:
+                from tqdm import tqdm
+
+                bar = tqdm(
+                    total=options.stop - options.start,
+                    unit="s",
+                    desc=system.name,
+                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]",
+                )
 
             def callback(t: float) -> None:
-                bar.update(t - options.start - bar.n)
+                if bar is not None:
+                    bar.update(t - options.start - bar.n)
+                check()  # between steps: where a signal may stop the run (orchestrator.interrupt)
 
-        recorder = Recorder(out)
-        try:
-            stats = sim.run(patterns, recorder, output_interval, callback)
-        finally:
-            manifest["parameters"] = sim.parameters_used
-            manifest["seeds"] = {k: v for k, v in sim.parameters_used.items() if "seed" in k}
-            manifest["steps"] = sim.steps_done
-            manifest["time_reached"] = sim.time
-            if bar is not None:
-                bar.close()
+            recorder = Recorder(folder.staging)
+            try:
+                stats = sim.run(patterns, recorder, output_interval, callback)
+            finally:
+                manifest["parameters"] = sim.parameters_used
+                manifest["seeds"] = {k: v for k, v in sim.parameters_used.items() if "seed" in k}
+                manifest["steps"] = sim.steps_done
+                manifest["time_reached"] = sim.time
+                if bar is not None:
+                    bar.close()
         manifest.update(status="ok", steps=stats["steps"])
         return manifest
     except VbiError as exc:
         manifest["error"] = str(exc)
         raise
+    except Interrupted as exc:
+        manifest.update(status="interrupted", error=str(exc))
+        raise
+    except OSError as exc:
+        write_error = exc
+        raise VbiError(_unwritten(exc, folder)) from exc
     finally:
         manifest["wall_time_s"] = time.perf_counter() - started
-        write_manifest(out, **manifest)
+        recorded = recorder is not None and recorder.n_rows > 0
+        if write_error is None and (recorded or not folder.holds_run()):
+            try:
+                manifest["files"] = folder.files()
+                write_manifest(folder.staging, **manifest)
+                folder.commit()
+            except OSError as exc:
+                folder.discard()
+                raise VbiError(_unwritten(exc, folder)) from exc
+        else:
+            folder.discard()
+
+
+def _unwritten(exc: OSError, folder: Any) -> str:
+    """The one line for a run whose files could not be written, named as in the run folder."""
+    text = describe_os_error(exc).replace(str(folder.staging), str(folder.out))
+    return f"{text}; {folder.out} was left as it was"
 
 
 def _run_run(args: argparse.Namespace) -> int:
@@ -347,12 +383,17 @@ def _load_domain_commands() -> None:
     _COMMANDS.update(COMMANDS)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a bad command line reported as every other user error: one line."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"vbi: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse tree of ``vbi``."""
     _load_domain_commands()
-    parser = argparse.ArgumentParser(
-        prog="vbi", description="Vehicle-bridge interaction as an FMI co-simulation."
-    )
+    parser = _Parser(prog="vbi", description="Vehicle-bridge interaction as an FMI co-simulation.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (help_text, (configure, _)) in _COMMANDS.items():
@@ -369,16 +410,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vbi`` console script."""
+    from orchestrator.interrupt import Interrupted
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # a bad command line exits 2 here (_Parser.error)
     _, (_, run) = _COMMANDS[args.command]
     try:
         return run(args)
-    except VbiError as exc:
+    except (VbiError, OSError) as exc:
+        # an OSError that reaches here is the environment's (an output folder that is
+        # read-only or full), not a bug: one line too
         if args.debug:
             raise
-        print(f"vbi: error: {exc}", file=sys.stderr)
+        text = describe_os_error(exc) if isinstance(exc, OSError) else str(exc)
+        print(f"vbi: error: {text}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"vbi: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print("vbi: interrupted", file=sys.stderr)
         return 130

@@ -22,6 +22,8 @@ steps each one: Jacobi coupling, like ``MasterOptions(algorithm="jacobi")``.
 
 from __future__ import annotations
 
+import math
+import os
 import shutil
 import tempfile
 import uuid
@@ -110,9 +112,12 @@ def export_fmu(
     system = system_path if isinstance(system_path, System) else read_system(system_path)
     check_fmus(system)
     where = str(system.source or system_path)
-    step = step or system.step_size
-    if not step or step <= 0:
-        raise VbiError(f"{where}: no step size; give one (export-fmu --step 0.001)")
+    if step is None:
+        step = system.step_size
+        if step is None:
+            raise VbiError(f"{where}: no step size; give one (export-fmu --step 0.001)")
+    if not (math.isfinite(step) and step > 0):
+        raise VbiError(f"--step {step!r}: the container's step must be a positive time in s")
     out = Path(out)
     if out.suffix != ".fmu":
         raise VbiError(f"{out}: the exported file must end in .fmu")
@@ -223,7 +228,12 @@ def export_fmu(
         unzipdir = tmp / "container"
         unzipdir.mkdir()
         out.parent.mkdir(parents=True, exist_ok=True)
-        partial = tmp / out.name
-        create_container_fmu(config, unzipdir, partial)
-        shutil.move(partial, out)
+        # written beside the target and renamed: never half an FMU at ``out``, even when the
+        # temporary folder is on another file system
+        partial = out.with_name(f".{out.name}.{os.getpid()}.part")
+        try:
+            create_container_fmu(config, unzipdir, partial)
+            os.replace(partial, out)
+        finally:
+            partial.unlink(missing_ok=True)
     return out

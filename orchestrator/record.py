@@ -4,6 +4,11 @@ Rows stream to disk as they come (CSV line by line, Parquet in row groups), so m
 bounded however long the run. ``summary.json`` keeps, per variable, the max and min and the times
 they occur. ``manifest.json`` records what is needed to reproduce the run and is written even
 when the run fails (``write_manifest`` is called from a ``finally``).
+
+A run folder holds one run only: ``RunFolder`` has the files written into a private staging
+folder inside it, and ``commit`` puts them in place of the previous run's files together, the
+manifest last; a run that could not write all of its files is discarded, leaving the folder
+as it was. JSON files are written atomically (``write_json_atomic``).
 """
 
 from __future__ import annotations
@@ -14,7 +19,12 @@ import json
 import math
 import os
 import platform
+import secrets
+import shutil
 import sys
+import tempfile
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -22,6 +32,12 @@ from typing import Any
 import numpy as np
 
 PACKAGES = ("fmpy", "pythonfmu", "numpy", "scipy", "pandas", "pyarrow", "vbi-cosim")
+MANIFEST = "manifest.json"
+#: the files of one run, the manifest last: it is what tells a reader the run is complete
+RUN_FILES = ("results.csv", "results.parquet", "summary.json", MANIFEST)
+#: files made later from a run's files (``vbi plot``'s default figure): stale once it is replaced
+DERIVED_FILES = ("plot.png",)
+_STAGING = ".vbi-run-"
 
 
 class Recorder:
@@ -41,8 +57,9 @@ class Recorder:
         self.row_group = row_group
         self.names: list[str] = []
         self.units: list[str | None] = []
-        self._rows: list[np.ndarray] = []
-        self._times: list[float] = []
+        self._rows: list[np.ndarray] = []  # buffered 2-D blocks, not yet in the Parquet file
+        self._times: list[np.ndarray] = []
+        self._buffered = 0
         self._csv = None
         self._writer = None
         self._parquet = None
@@ -70,43 +87,82 @@ class Recorder:
 
     def sample(self, time: float, values: np.ndarray) -> None:
         """Append one row (values in the order of ``names``)."""
-        self._writer.writerow([repr(float(time))] + [repr(float(v)) for v in values])
-        self._times.append(time)
-        self._rows.append(np.array(values, dtype=float))
-        up = values > self._max
-        self._max[up], self._t_max[up] = values[up], time
-        down = values < self._min
-        self._min[down], self._t_min[down] = values[down], time
-        self.n_rows += 1
-        if len(self._rows) >= self.row_group:
-            self._flush()
+        self.samples(np.array([time], dtype=float), np.asarray(values, dtype=float)[None, :])
 
-    def _flush(self) -> None:
+    def samples(self, times: np.ndarray, values: np.ndarray) -> None:
+        """Append a block of rows: ``values[i]`` (in the order of ``names``) at ``times[i]``.
+
+        The files and the summary are the same as from calling ``sample`` row by row.
+        """
+        times = np.asarray(times, dtype=float).reshape(-1)
+        block = np.asarray(values, dtype=float).reshape(len(times), len(self.names))
+        if not len(times):
+            return
+        with _naming(self.out_dir / "results.csv"):
+            self._writer.writerows(
+                [repr(float(t))] + [repr(float(v)) for v in row]
+                for t, row in zip(times.tolist(), block.tolist(), strict=True)
+            )
+        # first time of the extreme, as row by row (NaN never is one)
+        high = np.where(np.isnan(block), -np.inf, block)
+        at = np.argmax(high, axis=0)
+        best = high[at, np.arange(block.shape[1])]
+        up = best > self._max
+        self._max[up], self._t_max[up] = best[up], times[at[up]]
+        low = np.where(np.isnan(block), np.inf, block)
+        at = np.argmin(low, axis=0)
+        best = low[at, np.arange(block.shape[1])]
+        down = best < self._min
+        self._min[down], self._t_min[down] = best[down], times[at[down]]
+        self._times.append(times)
+        self._rows.append(block)
+        self._buffered += len(times)
+        self.n_rows += len(times)
+        if self._buffered >= self.row_group:
+            self._flush(whole_groups=True)
+
+    def _flush(self, whole_groups: bool = False) -> None:
+        """Write the buffered rows as row groups of ``row_group`` rows (the rest with
+        ``whole_groups=False``); flush the CSV file too."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        if not self._rows:
+        if not self._buffered:
             return
-        block = np.vstack(self._rows)
-        arrays = [pa.array(np.array(self._times))] + [
-            pa.array(block[:, j]) for j in range(block.shape[1])
-        ]
-        table = pa.Table.from_arrays(arrays, schema=self._schema)
-        if self._parquet is None:
-            self._parquet = pq.ParquetWriter(self.out_dir / "results.parquet", self._schema)
-        self._parquet.write_table(table)
-        self._rows, self._times = [], []
-        self._csv.flush()
+        times, block = np.concatenate(self._times), np.vstack(self._rows)
+        n = len(times) // self.row_group * self.row_group if whole_groups else len(times)
+        with _naming(self.out_dir / "results.parquet"):
+            if self._parquet is None:
+                self._parquet = pq.ParquetWriter(self.out_dir / "results.parquet", self._schema)
+            for lo in range(0, n, self.row_group):
+                hi = min(lo + self.row_group, n)
+                arrays = [pa.array(times[lo:hi])] + [
+                    pa.array(block[lo:hi, j]) for j in range(block.shape[1])
+                ]
+                self._parquet.write_table(pa.Table.from_arrays(arrays, schema=self._schema))
+        self._times, self._rows = [times[n:]], [block[n:]]
+        self._buffered = len(times) - n
+        with _naming(self.out_dir / "results.csv"):
+            self._csv.flush()
 
     def close(self, status: str) -> None:
-        """Flush and close the files, write summary.json (also after a failure)."""
+        """Flush and close the files, write summary.json (also after a failure).
+
+        The files are closed even when a write fails (a full disk): the error is raised after.
+        """
         if self._writer is None:
             return
-        self._flush()
-        if self._parquet is not None:
-            self._parquet.close()
-        self._csv.close()
         self._writer = None
+        try:
+            self._flush()
+        finally:
+            try:
+                if self._parquet is not None:
+                    with _naming(self.out_dir / "results.parquet"):
+                        self._parquet.close()
+            finally:
+                with _naming(self.out_dir / "results.csv"):
+                    self._csv.close()
         summary = {"status": status, "samples": self.n_rows, "variables": {}}
         for j, name in enumerate(self.names):
             if self.n_rows == 0:
@@ -119,18 +175,44 @@ class Recorder:
                 "time_of_min": float(self._t_min[j]),
                 "max_abs": _json_number(max(abs(self._max[j]), abs(self._min[j]))),
             }
-        _write_json(self.out_dir / "summary.json", summary)
+        write_json_atomic(self.out_dir / "summary.json", summary, sort_keys=False, indent=2)
+
+
+@contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """Give an OSError of a write (a full disk) the name of the file it was writing."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
 
 
 def _json_number(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def _write_json(path: Path, data: dict) -> None:
-    """Write atomically: a reader never sees half a file."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=str))
-    os.replace(tmp, path)
+def write_json_atomic(
+    path: Path, data: Mapping[str, Any], *, sort_keys: bool = True, indent: int = 1
+) -> None:
+    """Write ``data`` to ``path`` so that a reader sees the old file or the whole new one.
+
+    A temporary file beside it, fsynced, then renamed; on any failure (a full disk) it is
+    removed and the error raised.
+    """
+    path = Path(path)
+    # a fresh name (not mkstemp, whose files are private: the usual umask should apply)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp")
+    try:
+        with open(tmp, "x") as f:
+            json.dump(data, f, sort_keys=sort_keys, indent=indent, allow_nan=True, default=str)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def file_hash(path: Path) -> str:
@@ -163,9 +245,68 @@ def write_manifest(out_dir: Path, **fields: Any) -> Path:
         "platform": platform.platform(),
     }
     manifest.update(fields)
-    path = out_dir / "manifest.json"
-    _write_json(path, manifest)
+    path = out_dir / MANIFEST
+    write_json_atomic(path, manifest, sort_keys=False, indent=2)
     return path
+
+
+class RunFolder:
+    """The folder of one run, written as one piece.
+
+    The run writes into ``staging``, a private folder inside ``out``. ``commit()`` then puts
+    the staged files in place of the previous run's: the old manifest goes first (a folder
+    without one holds no finished run), then each data file is replaced, or removed if this
+    run has none, then the new manifest. ``discard()`` drops the staging folder and leaves
+    ``out`` as it was. Staging folders of runs that were killed are removed by the next run.
+    """
+
+    def __init__(self, out: Path) -> None:
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        for stale in self.out.glob(_STAGING + "*"):
+            if not _alive(stale.name[len(_STAGING) :].split("-")[0]):
+                shutil.rmtree(stale, ignore_errors=True)
+        self.staging = Path(tempfile.mkdtemp(prefix=f"{_STAGING}{os.getpid()}-", dir=self.out))
+
+    def holds_run(self) -> bool:
+        """Whether ``out`` holds the files of an earlier run."""
+        return (self.out / MANIFEST).is_file()
+
+    def files(self) -> dict[str, int]:
+        """Size in bytes of each staged data file (what the manifest lists)."""
+        return {
+            name: (self.staging / name).stat().st_size
+            for name in RUN_FILES
+            if name != MANIFEST and (self.staging / name).is_file()
+        }
+
+    def commit(self) -> None:
+        """Replace the previous run's files by the staged ones (the manifest must be staged)."""
+        if not (self.staging / MANIFEST).is_file():
+            raise FileNotFoundError(f"{self.staging / MANIFEST}: no manifest staged")
+        (self.out / MANIFEST).unlink(missing_ok=True)
+        for name in RUN_FILES[:-1] + DERIVED_FILES:
+            staged = self.staging / name
+            if staged.is_file():
+                os.replace(staged, self.out / name)
+            else:
+                (self.out / name).unlink(missing_ok=True)
+        os.replace(self.staging / MANIFEST, self.out / MANIFEST)
+        self.discard()
+
+    def discard(self) -> None:
+        """Remove the staging folder and what is in it."""
+        shutil.rmtree(self.staging, ignore_errors=True)
+
+
+def _alive(pid: str) -> bool:
+    try:
+        os.kill(int(pid), 0)
+    except (ValueError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
 
 
 class MemoryRecorder:
@@ -184,6 +325,12 @@ class MemoryRecorder:
     def sample(self, time: float, values: np.ndarray) -> None:
         self.times.append(float(time))
         self._rows.append(np.array(values, dtype=float))
+
+    def samples(self, times: np.ndarray, values: np.ndarray) -> None:
+        """Append a block of rows, as ``Recorder.samples``."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        self.times.extend(times.tolist())
+        self._rows.extend(np.asarray(values, dtype=float).reshape(len(times), len(self.names)))
 
     def close(self, status: str) -> None:
         self.status = status

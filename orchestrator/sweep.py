@@ -44,6 +44,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from orchestrator.errors import VbiError
+from orchestrator.record import write_json_atomic
 
 SCHEMA = "vbi.sweep.case/1"
 CASES_DIR = "cases"
@@ -97,21 +98,6 @@ def checksum(record: Mapping[str, Any]) -> str:
     """SHA-256 of a record's canonical JSON, its own ``checksum`` field left out."""
     body = {k: v for k, v in record.items() if k != "checksum"}
     return "sha256:" + hashlib.sha256(canonical_json(body).encode()).hexdigest()
-
-
-def write_json_atomic(path: Path, data: Mapping[str, Any]) -> None:
-    """Write ``data`` to ``path`` so that a reader sees the old file or the whole new one."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, sort_keys=True, indent=1, allow_nan=True)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def case_path(out_dir: Path, case_id: str) -> Path:
