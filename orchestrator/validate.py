@@ -7,9 +7,10 @@ Two checks, each problem one line a user can act on:
 2. our interface contract (docs/conventions.md) for the FMU's role in a vehicle-bridge system:
    a vehicle, road, bridge or traffic FMU must have the variables the other components are
    wired to, with the right causality, type and unit. The role is given (``role=``, or the
-   SSP component's name ``vehicle*``/``car*``/``road*``/...) or read from the variables
-   (``wheel[k].*`` vehicle, ``point[k].*`` road, ``slot[k].Fz`` input bridge, ``slot[k].active``
-   output traffic). An FMU with none of these (a generic FMU) gets check 1 only.
+   SSP component's name ``vehicle*``/``car*``/``road*``/...) or read from the variables: the
+   role at least half of whose contract the FMU has, by name and causality (``detect_role``).
+   An FMU that fits no role (a generic FMU, or one of ours with another job, such as
+   WheelLoads) gets check 1 only.
 
 Entry point: ``validate_path(path, role=None) -> list[str]`` (empty: all good).
 """
@@ -93,17 +94,33 @@ def _variables(fmu: Path) -> dict[str, _Var]:
 
 
 def detect_role(variables: dict[str, object]) -> str | None:
-    """The role the variable names suggest, or None for a generic FMU."""
-    names = set(variables)
-    if "wheel[1].Fz" in names or any(n.startswith("wheel[") for n in names):
-        return "vehicle"
-    if any(n.startswith("point[") for n in names):
-        return "road"
-    slots = {n for n in names if n.startswith("slot[")}
-    if slots:
-        inputs = {n for n in slots if getattr(variables[n], "causality", "") == "input"}
-        return "bridge" if any(n.endswith(".Fz") for n in inputs) else "traffic"
-    return None
+    """The role whose contract the variables fulfil best, or None for a generic FMU.
+
+    A role counts when at least half of what it needs is there by name and causality: a
+    vehicle FMU with a variable missing is still a vehicle (and told what it lacks), while an
+    FMU that only shares a name pattern with a role (WheelLoads' ``wheel[k]`` outputs, read
+    by the bridge) is not held to that role's contract.
+    """
+    shares = {role: _share_of_contract(variables, role) for role in ROLES}
+    best = max(ROLES, key=shares.__getitem__)  # the first of equals
+    return best if shares[best] >= 0.5 else None
+
+
+def _share_of_contract(variables: dict[str, object], role: str) -> float:
+    """Fraction of ``role``'s needs present by name with the right causality (0 if its
+    indexed family is absent)."""
+    scalars, fields, family = CONTRACT[role]
+    indices = {
+        int(m.group(2)) for n in variables if (m := _INDEX.match(n)) and m.group(1) == family
+    }
+    if not indices:
+        return 0.0
+    needs = list(scalars) + [Need(f.name.format(k), f.causality, f.type, f.unit)
+                             for k in sorted(indices) for f in fields]  # fmt: skip
+    met = sum(
+        getattr(variables.get(need.name), "causality", None) == need.causality for need in needs
+    )
+    return met / len(needs)
 
 
 def _role_from_name(component: str) -> str | None:
@@ -185,6 +202,7 @@ def validate_path(path: str | Path, role: str | None = None) -> list[str]:
     ``role`` (vehicle, road, bridge, traffic) forces the contract for an FMU; for a system,
     each component's role comes from ``role`` if given, else its name, else its variables.
     """
+    from orchestrator.compose import ensure_fmus
     from orchestrator.ssp import read_system
 
     path = Path(path)
@@ -195,6 +213,7 @@ def validate_path(path: str | Path, role: str | None = None) -> list[str]:
     if path.suffix.lower() == ".fmu":
         return validate_fmu(path, role)
     system = read_system(path)
+    ensure_fmus(system)  # our FMUs it names, variants included, as `vbi run` builds them
     problems: list[str] = []
     for name, comp in system.components.items():
         comp_role = role or _role_from_name(name)

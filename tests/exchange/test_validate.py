@@ -11,7 +11,8 @@ import zipfile
 import pytest
 from c_tools import build_c_fmu, gcc
 
-from orchestrator.build import REPO_ROOT
+from orchestrator.build import REPO_ROOT, fmu_sources
+from orchestrator.cli import main
 from orchestrator.errors import VbiError
 from orchestrator.validate import detect_role, validate_path
 
@@ -56,6 +57,25 @@ def test_our_fmus_fulfil_their_role(fmu_builder, source, role):
     if not (REPO_ROOT / source).is_file():
         pytest.skip(f"{source} is not written yet")
     assert validate_path(fmu_builder(source), role=role) == []
+
+
+ROLE_OF = {"Bridge": "bridge", "MovingLoad": "vehicle", "QuarterCar": "vehicle",
+           "Truck18": "vehicle", "Road": "road", "Traffic": "traffic"}  # fmt: skip
+
+
+@pytest.mark.parametrize("source", fmu_sources(), ids=lambda p: p.stem)
+def test_every_fmu_we_build_validates_without_options(fmu_builder, source, capsys):
+    from orchestrator.fmu import FmuDescription
+
+    fmu = fmu_builder(source)
+    assert detect_role(FmuDescription(fmu).variables) == ROLE_OF.get(source.stem)
+    assert main(["validate", str(fmu)]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == f"{fmu}: OK"
+
+
+@pytest.mark.parametrize("ssd", sorted((REPO_ROOT / "ssp").glob("*/*.ssd")), ids=lambda p: p.stem)
+def test_every_shipped_system_validates(ssd, capsys):
+    assert main(["validate", str(ssd)]) == 0, capsys.readouterr().out
 
 
 def test_missing_variable_and_wrong_unit_are_named(tmp_path):
