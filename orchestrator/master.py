@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from orchestrator.checks import check_with_fmus
 from orchestrator.errors import VbiError
 from orchestrator.fmu import Batch, FmuDescription, FmuInstance
 from orchestrator.ssp import System, check_system
@@ -139,6 +140,7 @@ class CoSimulation:
         self.time = options.start
         self.descriptions = self._load_descriptions()
         check_system(system)
+        check_with_fmus(system, self.descriptions, overrides)
         self._check_connections()
         self.overrides = dict(overrides or {})
         self._check_overrides()

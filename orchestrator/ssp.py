@@ -88,6 +88,8 @@ class Component:
     source_path: Path | None
     connectors: list[Connector] = field(default_factory=list)
     parameters: dict[str, ParamValue] = field(default_factory=dict)
+    #: where each parameter value was read (an .ssv file, or the .ssd for inline values)
+    parameter_sources: dict[str, str] = field(default_factory=dict)
 
     def connector(self, name: str) -> Connector | None:
         """The connector called ``name``, or None."""
@@ -401,8 +403,9 @@ def _read_connectors(elem: ET.Element, where: str) -> list[Connector]:
 
 def _read_bindings(
     elem: ET.Element, base_dir: Path, where: str
-) -> list[tuple[str, dict[str, ParamValue]]]:
-    """Every ParameterBinding of ``elem`` as (prefix, {name: value}), in document order."""
+) -> list[tuple[str, dict[str, ParamValue], str | None]]:
+    """Every ParameterBinding of ``elem`` as (prefix, {name: value}, its .ssv file or None for
+    inline values), in document order."""
     out = []
     for b in elem.iterfind(f"{{{NS_SSD}}}ParameterBindings/{{{NS_SSD}}}ParameterBinding"):
         btype = b.get("type", "application/x-ssp-parameter-set")
@@ -414,6 +417,7 @@ def _read_bindings(
             raise SspError(f"{where}: ssd:ParameterMapping is not supported")
         prefix = b.get("prefix", "")
         source = b.get("source")
+        ssv_path = None
         if source:
             ssv_path = _source_to_path(source, base_dir, where)
             if not ssv_path.is_file():
@@ -428,7 +432,7 @@ def _read_bindings(
             params = {}
             for s in sets:
                 params.update(_parse_parameter_set(s, f"{where} (inline ParameterValues)"))
-        out.append((prefix, params))
+        out.append((prefix, params, None if ssv_path is None else str(ssv_path)))
     return out
 
 
@@ -521,12 +525,15 @@ def read_system(path: str | Path, *, require_fmus: bool = False) -> System:
         comp = Component(ename, source, fmu, _read_connectors(e, here), {})
         if require_fmus:
             _check_fmu(comp, here)
-        for prefix, params in _read_bindings(e, base_dir, here):
+        for prefix, params, origin in _read_bindings(e, base_dir, here):
             comp.parameters.update({prefix + k: v for k, v in params.items()})
+            comp.parameter_sources.update({prefix + k: origin or where for k in params})
         components[ename] = comp
 
     # system-level bindings come last: SSP gives the higher hierarchy level precedence
-    for prefix, params in _read_bindings(sys_elem, base_dir, f"{where}: system {sys_name!r}"):
+    for prefix, params, origin in _read_bindings(
+        sys_elem, base_dir, f"{where}: system {sys_name!r}"
+    ):
         for k, v in params.items():
             full = prefix + k
             cname, dot, var = full.partition(".")
@@ -536,6 +543,7 @@ def read_system(path: str | Path, *, require_fmus: bool = False) -> System:
                     "(system-level names are 'Component.variable')"
                 )
             components[cname].parameters[var] = v
+            components[cname].parameter_sources[var] = origin or where
 
     connections = []
     cons = sys_elem.find(_q(NS_SSD, "Connections"))
