@@ -14,13 +14,14 @@ class VbiError(Exception):
 
 
 def describe_os_error(exc: OSError) -> str:
-    """``<file>: cannot write: <reason>`` (or read, for a missing file), on one line."""
+    """``<file>: cannot write: <reason>`` (or read, for a missing file), on one line; the reason
+    alone for an error that names no file."""
     reason = exc.strerror or str(exc) or type(exc).__name__
     if exc.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
         reason += " (the disk or the file size limit is full)"
+    if exc.filename is None:  # not a file's (a connection, or a library that did not say)
+        return " ".join(reason.split())
     verb = "cannot read" if exc.errno == errno.ENOENT else "cannot write"
-    if exc.filename is None:
-        return " ".join(f"{verb} a file: {reason}".split())
     name = str(exc.filename)
     if exc.filename2 is not None:
         name = f"{name} -> {exc.filename2}"

@@ -25,6 +25,7 @@ keeps floats exactly (shortest round-trip repr).
 
 from __future__ import annotations
 
+import argparse
 import datetime as dt
 import hashlib
 import importlib
@@ -350,6 +351,14 @@ def run_sweep(
         Which cases were computed, reused, failed, found damaged.
     """
     log = logger or logging.getLogger("vbi.sweep")
+    try:  # before anything is written: a bad option is one line, not a hang
+        if n_workers is not None:
+            worker_count(str(n_workers))
+        if scheduler is not None:
+            scheduler_address(scheduler)
+    except argparse.ArgumentTypeError as exc:
+        option = "--workers" if "worker" in str(exc) else "--scheduler"
+        raise VbiError(f"{option} {exc}") from None
     cases = list(cases)
     ids = [c.case_id for c in cases]
     dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -398,7 +407,7 @@ def _run_dask(
 
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        client = _connect(scheduler)
     else:
         n = n_workers or os.cpu_count() or 1
         cluster = LocalCluster(
@@ -438,6 +447,98 @@ def _run_dask(
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+# ------------------------------------------------------------------------------ cluster options
+#: seconds to wait for a scheduler to answer (distributed's own default is 30 s)
+CONNECT_TIMEOUT = 10.0
+
+
+def worker_count(text: str) -> int:
+    """A number of local worker processes, >= 1: an argparse ``type=`` (``--workers``)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1 or str(text).strip() != str(n):
+        raise argparse.ArgumentTypeError(f"{text!r}: the number of worker processes must be >= 1")
+    return n
+
+
+def scheduler_address(text: str) -> str:
+    """The address of a Dask scheduler that answers, such as ``tcp://host:8786`` or
+    ``host:8786``: an argparse ``type=`` (``--scheduler``), so that a wrong one stops a command
+    before it starts any work. A TCP address is tried with a plain connection (refused at
+    once, or ``CONNECT_TIMEOUT``); other schemes are checked for their form only."""
+    from distributed.comm import parse_address
+    from distributed.comm.registry import backends
+
+    address = text.strip()
+    problem = None
+    try:
+        scheme, location = parse_address(address, strict=False)
+        if scheme not in backends:
+            problem = f"unknown scheme {scheme!r} (one of {', '.join(sorted(backends))})"
+        elif scheme in ("tcp", "tls", "ws", "wss"):
+            host_port = _host_port(location)
+            if scheme == "tcp":
+                why = _no_scheduler_at(address, host_port)
+                if why:
+                    raise argparse.ArgumentTypeError(
+                        f"{text!r}: no Dask scheduler answers there ({why}); start one "
+                        "(`dask scheduler`) or leave --scheduler out for a local cluster"
+                    )
+    except (ValueError, TypeError) as exc:
+        problem = str(exc)
+    if problem:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: not a Dask scheduler address such as tcp://host:8786 ({problem})"
+        )
+    return address
+
+
+def _no_scheduler_at(address: str, host_port: tuple[str, int]) -> str | None:
+    """Why nothing at a TCP address speaks Dask's protocol, or None if something does."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    try:  # a refused connection fails here at once; distributed would retry until its timeout
+        socket.create_connection(host_port, timeout=CONNECT_TIMEOUT).close()
+    except OSError as exc:
+        return exc.strerror or str(exc) or type(exc).__name__
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=CONNECT_TIMEOUT)
+        await comm.close()
+
+    try:
+        asyncio.run(handshake())
+    except OSError as exc:
+        return " ".join(str(exc).split()) or type(exc).__name__
+    except Exception:  # noqa: BLE001 - whatever answers there, it does not speak Dask
+        return "something answers, but not as a Dask scheduler"
+    return None
+
+
+def _host_port(location: str) -> tuple[str, int]:
+    from distributed.comm.addressing import parse_host_port
+
+    host, port = parse_host_port(location)
+    if not host or not 0 < int(port) < 65536:
+        raise ValueError(f"no host, or port {port} out of 1..65535")
+    return host, int(port)
+
+
+def _connect(scheduler: str) -> Any:
+    """A Client of the scheduler at ``scheduler`` (checked by ``run_sweep``), or VbiError."""
+    from distributed import Client
+
+    try:
+        return Client(scheduler, timeout=CONNECT_TIMEOUT)
+    except (OSError, TimeoutError) as exc:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+        raise VbiError(f"--scheduler {scheduler}: no Dask scheduler answers ({why})") from None
 
 
 def _running(client: Any, pending: int) -> int:

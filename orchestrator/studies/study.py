@@ -45,7 +45,9 @@ from orchestrator.sweep import (
     function_name,
     resolve_function,
     run_sweep,
+    scheduler_address,
     to_jsonable,
+    worker_count,
     write_json_atomic,
 )
 
@@ -670,13 +672,14 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--scheduler",
+        type=scheduler_address,
         default=None,
         metavar="ADDRESS",
         help="an existing Dask scheduler (default: a local cluster)",
     )
     p.add_argument(
         "--workers",
-        type=int,
+        type=worker_count,
         default=None,
         help="local cluster worker processes (default: CPU count)",
     )
