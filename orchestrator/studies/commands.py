@@ -18,6 +18,7 @@ from orchestrator.errors import VbiError
 from orchestrator.paths import results_dir
 from orchestrator.ssp import write_ssv
 from orchestrator.studies.grid import PATHS, StudyGrid
+from orchestrator.sweep import scheduler_address, worker_count
 
 FIGURES = {
     "road": "orchestrator.studies.road_figures:write_road_figures",
@@ -202,12 +203,13 @@ def configure_study(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scheduler",
         default=None,
+        type=scheduler_address,
         metavar="ADDRESS",
         help="an existing Dask scheduler (default: a local cluster)",
     )
     p.add_argument(
         "--workers",
-        type=int,
+        type=worker_count,
         default=None,
         help="local cluster worker processes (default: CPU count)",
     )
