@@ -43,7 +43,8 @@ from typing import Any
 
 from hypothesis import strategies as st
 
-from orchestrator.build import DEFAULT_OUT, REPO_ROOT
+from orchestrator.paths import FMU_CACHE as DEFAULT_OUT
+from orchestrator.paths import PACKAGE_ROOT as REPO_ROOT
 
 SYSTEMS = {
     "two_mass": REPO_ROOT / "ssp" / "examples" / "two_mass.ssd",

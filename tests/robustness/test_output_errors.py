@@ -23,8 +23,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from orchestrator.build import REPO_ROOT
 from orchestrator.cli import main
+from orchestrator.paths import PACKAGE_ROOT as REPO_ROOT
 from orchestrator.record import RUN_FILES, Recorder, write_json_atomic
 
 TWO_MASS = REPO_ROOT / "ssp" / "examples" / "two_mass.ssd"

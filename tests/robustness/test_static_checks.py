@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.build import REPO_ROOT
 from orchestrator.cli import main
+from orchestrator.paths import PACKAGE_ROOT as REPO_ROOT
 
 TWO_MASS = (REPO_ROOT / "ssp" / "examples" / "two_mass.ssd").read_text()
 SSV = """<?xml version="1.0" encoding="UTF-8"?>

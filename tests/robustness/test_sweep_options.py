@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import pytest
 
 from orchestrator import sweep
-from orchestrator.build import REPO_ROOT
 from orchestrator.errors import VbiError
+from orchestrator.paths import PACKAGE_ROOT as REPO_ROOT
 
 
 @dataclass(frozen=True)
