@@ -238,9 +238,7 @@ def run_system(
                 manifest["seeds"] = {k: v for k, v in sim.parameters_used.items() if "seed" in k}
                 manifest["steps"] = sim.steps_done
                 manifest["time_reached"] = sim.time
-                manifest["seconds_per_instance"] = {
-                    n: round(s, 6) for n, s in sim.seconds.items()
-                }
+                manifest["seconds_per_instance"] = {n: round(s, 6) for n, s in sim.seconds.items()}
                 if bar is not None:
                     bar.close()
         manifest.update(status="ok", steps=stats["steps"])

@@ -17,11 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.build import build_fmu, fmu_sources
+from orchestrator.contract import check_contract
 from orchestrator.errors import VbiError
 from orchestrator.fmu import FmuDescription
 from orchestrator.paths import FMU_CACHE, PACKAGE_ROOT
 from orchestrator.ssp import Component, Connection, Connector, System, write_ssd
-from orchestrator.validate import check_contract
 
 VARIANTS_FILE = "fmu_variants.json"
 

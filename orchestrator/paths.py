@@ -4,10 +4,9 @@
   ``ssp/`` (parameter sets and shipped systems) side by side: a source checkout, or the
   ``site-packages`` of an installation (the three are installed as they lie in the checkout).
   Read only.
-- ``CACHE``: what is built once and reused, the FMUs (``FMU_CACHE``) and the EDWL databases
-  (``EDWL_CACHE``). ``$VBI_CACHE`` if set; else ``build/`` of a source checkout; else
-  ``$XDG_CACHE_HOME/vbi-cosim`` (``~/.cache/vbi-cosim``). ``$VBI_EDWL_CACHE`` moves the
-  databases alone (a shared disk for the workers of a remote cluster).
+- ``CACHE``: what is built once and reused, the FMUs (``FMU_CACHE``). ``$VBI_CACHE`` if set;
+  else ``build/`` of a source checkout; else ``$XDG_CACHE_HOME/vbi-cosim``
+  (``~/.cache/vbi-cosim``). The compiled kernels have their own cache (fmus/common/kernel.py).
 - ``results_dir()``: where runs and studies write by default, ``results/`` in the current
   folder (every command also takes ``--out``).
 - ``find_system(name)``: a system file by path, or a shipped one by name (``two_mass``,
@@ -35,7 +34,6 @@ def _default_cache() -> Path:
 
 CACHE = Path(os.environ.get("VBI_CACHE") or _default_cache())
 FMU_CACHE = CACHE / "fmus"
-EDWL_CACHE = Path(os.environ.get("VBI_EDWL_CACHE") or CACHE / "edwl")
 
 
 def results_dir() -> Path:

@@ -1,11 +1,14 @@
 """FMU adapter of fmus/wheelloads/fleet.py: the wheel loads of the traffic on the deck.
 
 Given the Traffic FMU's slots (active, x, v, y), outputs every wheel's contact point and its
-load on the deck: each vehicle's own dynamics on the FMU's road (``vehicles`` true: the
-equivalent dynamic wheel loads of the study, one-way coupled: the deck is rigid to them), or
-its static wheel loads at its nominal wheel positions (``vehicles`` false: the loads of the
-static response Rs). The road is the Road FMU's (the same parameters, prefixed ``road.``), the
-vehicles the Truck18 and QuarterCar FMUs' (prefixed ``heavy.``, ``light.``, ``car.``).
+load on the deck: each vehicle's own dynamics on the FMU's road (``vehicles`` true), or its
+static wheel loads at its nominal wheel positions (``vehicles`` false: the loads of the static
+response Rs). The deck under each wheel (inputs ``wheel[i].deck_w``, ``deck_dwdt``,
+``deck_dwdx``, ``deck_v``, as a vehicle FMU's) is what the vehicles ride: left unconnected
+(zero, a rigid deck) the loads are the one-way equivalent dynamic wheel loads; connected to
+the Bridge FMU's slot outputs the coupling is two-way. The road is the Road FMU's (the same
+parameters, prefixed ``road.``), the vehicles the Truck18 and QuarterCar FMUs' (prefixed
+``heavy.``, ``light.``, ``car.``).
 
 Structural parameters (resources/structure.json): ``n_slots_heavy``, ``n_slots_light``,
 ``n_slots_car``, exactly as the Traffic FMU's. The variables are listed in
@@ -76,12 +79,20 @@ class WheelLoads(VbiSlave):
         self.v = self.add_input_array("slot[{}].v", n_all, "m/s", "Speed (>= 0)")
         self.y = self.add_input_array("slot[{}].y", n_all, "m", "Lateral lane-centre position")
         n_w = sum(4 if t == 1 else 1 for t in self.slot_types)
+        self.deck = np.zeros((4, n_w))  # the rows of one array: the fleet reads it in place
+        deck = (("deck_w", "m", "Deck displacement under the wheel, + up"),
+                ("deck_dwdt", "m/s", "Deck velocity dw/dt at fixed x under the wheel"),
+                ("deck_dwdx", "1", "Deck slope dw/dx under the wheel"),
+                ("deck_v", "m", "Deck lateral displacement under the wheel, + left"))  # fmt: skip
+        for row, (name, unit, text) in enumerate(deck):
+            self.add_input_array(f"wheel[{{}}].{name}", n_w, unit, text, storage=self.deck[row])
         inputs = ["active", "x", "v", "y"]
+        loaded = inputs + ["deck_w", "deck_dwdt", "deck_dwdx"]
         o = self.add_output_array
         self.wx = o("wheel[{}].x", n_w, "m", "Contact point along the road", depends_on=inputs)
         self.wy = o("wheel[{}].y", n_w, "m", "Contact point, lateral (+ left)", depends_on=inputs)
-        self.fz = o("wheel[{}].Fz", n_w, "N", "Load on the deck, + down", depends_on=inputs)
-        self.fy = o("wheel[{}].Fy", n_w, "N", "Lateral force on the deck, + y", depends_on=inputs)
+        self.fz = o("wheel[{}].Fz", n_w, "N", "Load on the deck, + down", depends_on=loaded)
+        self.fy = o("wheel[{}].Fy", n_w, "N", "Lateral force on the deck, + y", depends_on=loaded)
         self.fz_static = o("wheel[{}].Fz_static", n_w, "N", "Static part of Fz", depends_on=inputs)
         self.add_scalar(
             "n_active", "output", 0, "Active slots now", type_=int, depends_on=["active"]
@@ -111,6 +122,7 @@ class WheelLoads(VbiSlave):
         self.fleet = Fleet(config, road)
         self.fleet.count_on = (float(self.count_from), float(self.count_to))
         self.fleet.use_outputs(self.wx, self.wy, self.fz, self.fy, self.fz_static)
+        self.fleet.use_deck(self.deck)
         if self.vehicles and self.fleet.kernel is None:
             self.log(f"WheelLoads: the Python fleet runs: {self.fleet.kernel_reason}",
                      Fmi2Status.ok)  # fmt: skip
@@ -119,8 +131,11 @@ class WheelLoads(VbiSlave):
     def update_outputs(self) -> None:
         # Until the first step, the vehicles are placed in equilibrium where the slots say
         # (the master sets the traffic's first values after initialisation); afterwards the
-        # outputs are those of the last step.
-        if self.fleet is None or self._stepped:
+        # outputs are those of the last step, on the deck set since (a feed-through).
+        if self.fleet is None:
+            return
+        if self._stepped:
+            self.fleet.refresh(np.asarray(self.active, dtype=bool), self.x, self.v, self.y)
             return
         self.fleet.place(np.asarray(self.active, dtype=bool), self.x, self.v, self.y)
         self._publish()

@@ -3,11 +3,17 @@
 Owns the equivalent dynamic wheel loads of the WheelLoads FMU: one vehicle model per traffic
 slot (a heavy truck the 18-DOF ``Truck18Model``, a light truck and a car a ``QuarterCarModel``;
 fmus/vehicles), driven along the road of the case (``fmus.road.RoadModel``: the year's
-roughness, the replicate's phases) at the slot's own positions and speeds, over a rigid deck.
-So each vehicle's dynamic load follows its own speed history and the road it really drives,
-lift-off and every other nonlinearity included, and no table is scaled or blended. The bridge
-then takes the loads without feeding its motion back (the one-way coupling the EDWL method
-assumes; docs/traffic_on_bridge.md measures what that costs against the fully coupled run).
+roughness, the replicate's phases) at the slot's own positions and speeds. So each vehicle's
+dynamic load follows its own speed history and the road it really drives, lift-off and every
+other nonlinearity included, and no table is scaled or blended.
+
+The deck under the wheels is ``deck`` (per wheel: w, dw/dt, dw/dx, v, as the vehicle models
+take them; docs/conventions.md): zero, a rigid deck, gives the one-way equivalent dynamic wheel
+loads of the EDWL method; fed back from the bridge (the bridge's slot outputs at the wheels),
+the vehicles ride the moving deck and the coupling is two-way (docs/traffic_on_bridge.md
+measures what the one-way loads miss). Deck values are held to first order from the instant
+they were set: ``deck_age`` seconds before the start of the coming step, w carried forward
+by (dw/dt + v·dw/dx)·τ.
 
 A slot that becomes active puts its vehicle on the road in static equilibrium on the surface
 under its wheels (as a vehicle FMU does); an inactive slot's wheels are parked off the deck
@@ -146,6 +152,10 @@ class Fleet:
         self.wheel_x = np.full(n, config.park_x)
         self.wheel_y = np.zeros(n)
         self.fz, self.fy, self.fz_static = np.zeros(n), np.zeros(n), np.zeros(n)
+        # the deck under each wheel (rows w, dw/dt, dw/dx, v) and how old it is, s
+        self.deck = np.zeros((4, n))
+        self.deck_age = 0.0
+        self._deck_seen = np.zeros((4, n))  # the deck values deck_age is counted from
         self._x = np.zeros(len(self.models))  # each slot's front axle at the last step, m
         self._active = np.zeros(len(self.models), dtype=bool)  # the vehicles on the road
         # wheel-steps in the air and wheel-steps counted, while a wheel is on count_on (m)
@@ -172,6 +182,25 @@ class Fleet:
         if self.kernel is not None:
             self.kernel.bind_outputs()
 
+    def use_deck(self, deck: np.ndarray) -> None:
+        """Read the deck under the wheels from ``deck`` (4, n_wheels) from now on (an FMU's
+        input array): rows w (m, + up), dw/dt (m/s), dw/dx (1), v (m, + left)."""
+        if deck.shape != (4, self.n_wheels) or deck.dtype != float:
+            raise ValueError(f"{self.component}: deck input array has the wrong shape")
+        deck[:] = self.deck
+        self.deck = deck
+        if self.kernel is not None:
+            self.kernel.bind_outputs()
+
+    def deck_changed(self) -> bool:
+        """Whether the deck values differ from those ``deck_age`` counts from; if so, they are
+        taken as the deck now (age 0)."""
+        if np.array_equal(self.deck, self._deck_seen):
+            return False
+        self._deck_seen[:] = self.deck
+        self.deck_age = 0.0
+        return True
+
     @property
     def lift_off_steps(self) -> int:
         """Wheel-steps in the air (Fz = 0) while on ``count_on``."""
@@ -189,28 +218,36 @@ class Fleet:
             return np.zeros(len(xs)), np.zeros(len(xs))
         return self.road.query(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float))
 
-    def _inputs(self, model: Any, x: float, v: float, y: float) -> VehicleInputs:
-        """The vehicle's inputs at front-axle position x: the road under its wheels now."""
-        inputs = VehicleInputs.flat(model.n_wheels, x, v, y)
+    def _inputs(self, k: int, x: float, v: float, y: float, tau: float) -> VehicleInputs:
+        """Slot k's vehicle's inputs at front-axle position x: the road under its wheels, and
+        the deck under them carried forward over tau seconds."""
+        model = self.models[k]
+        w = slice(self.first_wheel[k], self.first_wheel[k] + model.n_wheels)
+        deck_w, dwdt, dwdx, deck_v = (row[w] for row in self.deck)
+        inputs = VehicleInputs(
+            x, v, y, None, None, deck_w + (dwdt + v * dwdx) * tau, dwdt.copy(), dwdx.copy(),
+            deck_v.copy(),
+        )  # fmt: skip
         inputs.road_r, inputs.road_drdx = self.surface(*model.contact_points(inputs))
         return inputs
 
     # ------------------------------------------------------------------ stepping
     def place(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
         """Put the vehicles of active slots on the road at rest in equilibrium (t = 0)."""
-        for k, model in enumerate(self.models):
+        self.deck_changed()
+        for k in range(len(self.models)):
             if active[k] and self.config.dynamics:
-                self._activate(k, model, float(x[k]), float(v[k]), float(y[k]))
+                self._activate(k, float(x[k]), float(v[k]), float(y[k]))
             self._x[k] = x[k]
         self._active[:] = np.asarray(active, dtype=bool)
         self._write(active, x, v, y)
 
-    def _activate(self, k: int, model: Any, x: float, v: float, y: float) -> None:
+    def _activate(self, k: int, x: float, v: float, y: float) -> None:
         # the wheel positions depend on the state (the truck's wheel x): place it twice
         for _ in range(2):
-            inputs = self._inputs(model, x, v, y)
+            inputs = self._inputs(k, x, v, y, self.deck_age)
             inputs.check(self.component)
-            model.activate(inputs)
+            self.models[k].activate(inputs)
 
     def step(
         self, dt: float, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray
@@ -224,13 +261,13 @@ class Fleet:
             self._x[:], self._active[:] = x, active
             self._write(active, x, v, y)
             return
+        self.deck_changed()
         stepping = active & self._active  # on the road before and after: they drive
         for k in np.flatnonzero(active != self._active):  # arrivals and departures
-            model = self.models[k]
             if active[k]:
-                self._activate(k, model, float(x[k]), float(v[k]), float(y[k]))
+                self._activate(k, float(x[k]), float(v[k]), float(y[k]))
             else:
-                model.deactivate()
+                self.models[k].deactivate()
         self._active[:] = active
         if self.kernel is not None:
             bad = self.kernel.step(stepping.view(np.int8), self._x, x, v, y, dt / n_sub, n_sub)
@@ -239,7 +276,16 @@ class Fleet:
         else:
             self._python_step(stepping, x, v, y, dt, n_sub)
         self._x[:] = x
+        self.deck_age += dt
         self._write(active, x, v, y)
+
+    def refresh(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> bool:
+        """Redo the loads if the deck has been set anew since the last step (a feed-through:
+        the loads now are on the deck now); wheel-steps are not counted again."""
+        if not self.config.dynamics or not self.deck_changed():
+            return False
+        self._write(np.asarray(active, dtype=bool), x, v, y, count=False)
+        return True
 
     def _python_step(self, stepping: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
                      dt: float, n_sub: int, only: int | None = None) -> None:  # fmt: skip
@@ -249,17 +295,20 @@ class Fleet:
         for k in slots:
             model, x0, xk = self.models[k], float(self._x[k]), float(x[k])
             for j in range(n_sub):
-                inputs = self._inputs(model, x0 + (xk - x0) * j / n_sub, float(v[k]), float(y[k]))
+                xj, tau = x0 + (xk - x0) * j / n_sub, self.deck_age + j * h
+                inputs = self._inputs(k, xj, float(v[k]), float(y[k]), tau)
                 inputs.check(self.component)
                 model.step(h, inputs)
 
-    def _write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
-        """The wheels' contact points and loads now (the state on the road at x)."""
+    def _write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
+               count: bool = True) -> None:  # fmt: skip
+        """The wheels' contact points and loads now (the state on the road at x, the deck
+        carried forward over deck_age); wheel-steps on count_on are counted if ``count``."""
         active = np.asarray(active, dtype=bool)
         if not self.config.dynamics:
             self._write_static(active, x, y)
             return
-        if self.kernel is not None and not self.kernel.write(active.view(np.int8), x, v, y):
+        if self.kernel is not None and not self.kernel.write(active.view(np.int8), x, v, y, count):
             return
         lo, hi = self.count_on
         for k, model in enumerate(self.models):
@@ -268,15 +317,16 @@ class Fleet:
                 self.wheel_x[w], self.wheel_y[w] = self.config.park_x, 0.0
                 self.fz[w], self.fy[w], self.fz_static[w] = 0.0, 0.0, 0.0
                 continue
-            inputs = self._inputs(model, float(x[k]), float(v[k]), float(y[k]))
+            inputs = self._inputs(k, float(x[k]), float(v[k]), float(y[k]), self.deck_age)
             inputs.check(self.component)
             xs, ys = model.contact_points(inputs)
             fz, fy, _ = model.contact_forces(inputs)
             self.wheel_x[w], self.wheel_y[w] = xs, ys
             self.fz[w], self.fy[w] = fz, fy
             self.fz_static[w] = static_loads(model)
-            on = (xs >= lo) & (xs <= hi)
-            self.counts += (int((on & (fz <= 0.0)).sum()), int(on.sum()))
+            if count:
+                on = (xs >= lo) & (xs <= hi)
+                self.counts += (int((on & (fz <= 0.0)).sum()), int(on.sum()))
 
     def _write_static(self, active: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
         on = active[self.wheel_slot]
@@ -293,6 +343,8 @@ class Fleet:
             "x": self._x.copy(),
             "active": self._active.copy(),
             "counts": self.counts.copy(),
+            "deck_age": self.deck_age,
+            "deck_seen": self._deck_seen.copy(),
             "outputs": [a.copy() for a in (self.wheel_x, self.wheel_y, self.fz, self.fy,
                                            self.fz_static)],
         }  # fmt: skip
@@ -303,6 +355,8 @@ class Fleet:
         self._x[:] = state["x"]
         self._active[:] = state["active"]
         self.counts[:] = state["counts"]
+        self.deck_age = state["deck_age"]
+        self._deck_seen[:] = state["deck_seen"]
         for a, saved in zip((self.wheel_x, self.wheel_y, self.fz, self.fy, self.fz_static),
                             state["outputs"], strict=True):  # fmt: skip
             a[:] = saved

@@ -29,6 +29,9 @@ typedef struct {
     double count_lo, count_hi;  /* wheels on [count_lo, count_hi] are counted */
     double *wheel_x, *wheel_y, *fz, *fy, *fz_static; /* (n_wheels,) outputs */
     int64_t *counts;            /* wheel-steps in the air, wheel-steps counted */
+    int64_t n_wheels;
+    const double *deck;         /* (4, n_wheels): the deck's w, dw/dt, dw/dx, v per wheel */
+    double deck_age;            /* s since the deck values' instant, at the step's start */
 } fleet_t;
 
 /* the road (elevation m, slope 1) under n contact points */
@@ -44,15 +47,30 @@ static void fleet_surface(const fleet_t *f, int n, const double *x, const double
     }
 }
 
-/* The vehicle of slot k with its front axle at x: its inputs there (the road under its wheels,
- * a rigid deck), and, with want != NULL, its loads: Fleet._inputs and model.contact_forces. */
-static int fleet_vehicle(const fleet_t *f, int64_t k, double x, double v, double y, int step,
-                         double *points_x, double *points_y, double *fz, double *fy)
+/* wheel i's deck values (w carried forward over tau s) into w, dwdt, dwdx, dv */
+static void fleet_deck(const fleet_t *f, int64_t i, double v, double tau, double *w,
+                       double *dwdt, double *dwdx, double *dv)
 {
+    const double *d = f->deck;
+    int64_t n = f->n_wheels;
+    *dwdt = d[n + i];
+    *dwdx = d[2 * n + i];
+    *dv = d[3 * n + i];
+    *w = d[i] + (*dwdt + v * *dwdx) * tau;
+}
+
+/* The vehicle of slot k with its front axle at x: its inputs there (the road under its wheels,
+ * the deck carried forward over tau), and, unless step, its loads: Fleet._inputs and
+ * model.contact_forces. */
+static int fleet_vehicle(const fleet_t *f, int64_t k, double x, double v, double y, double tau,
+                         int step, double *points_x, double *points_y, double *fz, double *fy)
+{
+    int64_t w0 = f->first_wheel[k];
     if (f->kind[k] == FLEET_QC) {
         const qc_params *p = (const qc_params *)f->params[k];
         qc_state *s = (qc_state *)f->state[k];
         qc_inputs in = {x, v, y, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+        fleet_deck(f, w0, v, tau, &in.deck_w, &in.deck_dwdt, &in.deck_dwdx, &in.deck_v);
         fleet_surface(f, 1, &x, &y, &in.road_r, &in.road_drdx);
         if (step) return qc_step(p, (const qc_maps *)f->maps[k], s, &in, 0.0);
         qc_outputs out;
@@ -69,6 +87,9 @@ static int fleet_vehicle(const fleet_t *f, int64_t k, double x, double v, double
     in.x = x;
     in.v = v;
     in.y = y;
+    for (int i = 0; i < 4; i++)
+        fleet_deck(f, w0 + i, v, tau, &in.deck_w[i], &in.deck_dwdt[i], &in.deck_dwdx[i],
+                   &in.deck_v[i]);
     t18_outputs out;
     t18_forces(p, s, &in, 0.0, 0.0, 0, &out); /* inactive: the contact points only */
     fleet_surface(f, 4, out.x, out.y, in.road_r, in.road_drdx);
@@ -84,24 +105,26 @@ static int fleet_vehicle(const fleet_t *f, int64_t k, double x, double v, double
 }
 
 /* Fleet.step's sub-steps for the slots with stepping[k]: each vehicle from x0[k] to x1[k] in
- * n_sub sub-steps (the lengths its maps or propagators are for); returns 1 + k for the first
- * slot with a bad input, else 0. */
+ * n_sub sub-steps of h s (the length its maps or propagators are for); returns 1 + k for the
+ * first slot with a bad input, else 0. */
 int64_t fleet_step(const fleet_t *f, const int8_t *stepping, const double *x0, const double *x1,
-                   const double *v, const double *y, int64_t n_sub)
+                   const double *v, const double *y, double h, int64_t n_sub)
 {
     for (int64_t k = 0; k < f->n_slots; k++) {
         if (!stepping[k]) continue;
         for (int64_t j = 0; j < n_sub; j++) {
             double xj = x0[k] + (x1[k] - x0[k]) * (double)j / (double)n_sub;
-            if (fleet_vehicle(f, k, xj, v[k], y[k], 1, NULL, NULL, NULL, NULL)) return 1 + k;
+            double tau = f->deck_age + (double)j * h;
+            if (fleet_vehicle(f, k, xj, v[k], y[k], tau, 1, NULL, NULL, NULL, NULL)) return 1 + k;
         }
     }
     return 0;
 }
 
-/* Fleet._write: every wheel's contact point and loads now; inactive slots parked. */
+/* Fleet._write: every wheel's contact point and loads now, the deck carried forward over
+ * deck_age; inactive slots parked; the wheel-steps on [count_lo, count_hi] counted if count. */
 int64_t fleet_write(const fleet_t *f, const int8_t *active, const double *x, const double *v,
-                    const double *y)
+                    const double *y, int64_t count)
 {
     for (int64_t k = 0; k < f->n_slots; k++) {
         int64_t w = f->first_wheel[k];
@@ -113,15 +136,15 @@ int64_t fleet_write(const fleet_t *f, const int8_t *active, const double *x, con
             }
             continue;
         }
-        if (fleet_vehicle(f, k, x[k], v[k], y[k], 0, f->wheel_x + w, f->wheel_y + w, f->fz + w,
-                          f->fy + w))
+        if (fleet_vehicle(f, k, x[k], v[k], y[k], f->deck_age, 0, f->wheel_x + w,
+                          f->wheel_y + w, f->fz + w, f->fy + w))
             return 1 + k;
         for (int i = 0; i < n; i++) {
             f->fz_static[w + i] = f->kind[k] == FLEET_T18
                                       ? ((const t18_params *)f->params[k])->static_load[i]
                                       : ((const qc_params *)f->params[k])->t0;
             double xw = f->wheel_x[w + i];
-            if (xw >= f->count_lo && xw <= f->count_hi) {
+            if (count && xw >= f->count_lo && xw <= f->count_hi) {
                 f->counts[1] += 1;
                 f->counts[0] += f->fz[w + i] <= 0.0;
             }

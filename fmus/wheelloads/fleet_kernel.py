@@ -30,6 +30,9 @@ class _Fleet(ctypes.Structure):
         *((name, _P) for name in ("kind", "first_wheel", "params", "maps", "state", "road")),
         *((name, _D) for name in ("park_x", "count_lo", "count_hi")),
         *((name, _P) for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts")),
+        ("n_wheels", _I),
+        ("deck", _P),
+        ("deck_age", _D),
     ]
 
 
@@ -65,15 +68,16 @@ class FleetKernel:
         s.kind, s.first_wheel, s.params, s.maps, s.state = (a.ctypes.data for a in self._keep)
         s.road = road_kernel.profile_address if road_kernel is not None else None
         s.park_x = fleet.config.park_x
+        s.n_wheels = fleet.n_wheels
         self.bind_outputs()
         self._ref = ctypes.byref(s)
-        self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _I], _I)
-        self._write = self.library.function("fleet_write", [_P, _P, _P, _P, _P], _I)
+        self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _D, _I], _I)
+        self._write = self.library.function("fleet_write", [_P, _P, _P, _P, _P, _I], _I)
         self._h = -1.0
 
     def bind_outputs(self) -> None:
-        """Point the struct at the fleet's output arrays (updated in place)."""
-        for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts"):
+        """Point the struct at the fleet's output and deck arrays (updated in place)."""
+        for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts", "deck"):
             setattr(self.struct, name, getattr(self.fleet, name).ctypes.data)
 
     def step(self, stepping: np.ndarray, x0: np.ndarray, x1: np.ndarray, v: np.ndarray,
@@ -89,11 +93,15 @@ class FleetKernel:
         for k in self._trucks:  # the truck's propagators: at its speed's grid point
             if stepping[k]:
                 models[k].kernel.use(h, float(v[k]))
+        self.struct.deck_age = self.fleet.deck_age
         return self._step(self._ref, stepping.ctypes.data, x0.ctypes.data, x1.ctypes.data,
-                          v.ctypes.data, y.ctypes.data, n_sub)  # fmt: skip
+                          v.ctypes.data, y.ctypes.data, h, n_sub)  # fmt: skip
 
-    def write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> int:
+    def write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
+              count: bool = True) -> int:  # fmt: skip
         """``Fleet._write`` for ``active`` (int8): 0, or 1 + k for a slot k with a bad input."""
-        self.struct.count_lo, self.struct.count_hi = self.fleet.count_on
+        s = self.struct
+        s.count_lo, s.count_hi = self.fleet.count_on
+        s.deck_age = self.fleet.deck_age
         return self._write(self._ref, active.ctypes.data, x.ctypes.data, v.ctypes.data,
-                           y.ctypes.data)  # fmt: skip
+                           y.ctypes.data, int(count))  # fmt: skip

@@ -6,17 +6,18 @@
    road_deterioration.ssv, eq. 24) at ``spec.year`` and ``spec.alpha``, capped at the top of
    class E as the Road FMU caps it; the road's random phases come from the replicate's road
    seed, so year t's road is year 1's road, rougher (common random numbers, docs/road.md);
-2. EDWL path (default): every vehicle of the traffic driven over that road by the WheelLoads
-   FMU, each with its own speed history (its dynamic wheel loads, lift-off included), the deck
-   rigid to them; the loads act on the bridge (docs/traffic_on_bridge.md measures this against
-   the fully coupled run); coupled path: every vehicle its own FMU on that road, the deck's
-   motion fed back;
+2. fleet path (default): every vehicle of the traffic driven over that road by the WheelLoads
+   FMU, each with its own speed history (its dynamic wheel loads, lift-off included), on the
+   deck's motion under its wheels fed back from the bridge (fully coupled, every vehicle in one
+   FMU); edwl path: the same without the feedback (the one-way equivalent dynamic wheel loads;
+   docs/traffic_on_bridge.md measures what that misses); coupled path: every vehicle its own
+   FMU on that road, the deck's motion fed back;
 3. two-lane CA traffic at occupancy ``spec.rho`` with the replicate's traffic seed, for
    ``DURATION`` s on the 5-span bridge; recorded: Rd(t) = span[j].w_mid and Rs(t) = the static
    response to the static wheel loads, of every span;
 4. returned: the peaks per span (``impact.response_summary``), the first vertical frequency of
-   the bridge, the road's level and class, short histories for the figures, and on the EDWL
-   path the share of the wheel-steps on the deck with a wheel in the air.
+   the bridge, the road's level and class, short histories for the figures, and on the fleet
+   and edwl paths the share of the wheel-steps on the deck with a wheel in the air.
 """
 
 from __future__ import annotations
@@ -35,9 +36,18 @@ from orchestrator.studies.impact import response_summary
 from orchestrator.studies.systems import traffic_record_patterns, traffic_system
 
 DURATION = 40.0  # s of traffic per case (after the CA's own warm-up)
-STEP_EDWL = 5e-3  # s: the bridge's step; the vehicles sub-step at 1 ms in the WheelLoads FMU
-STEP_COUPLED = 1e-3  # s: the vehicle–bridge loop
+STEP_FLEET = 5e-3  # s: the bridge's step; the vehicles sub-step at 1 ms in the WheelLoads FMU
+STEP_COUPLED = 1e-3  # s: the vehicle–bridge loop of one FMU per vehicle
 HISTORY_POINTS = 400
+PATH_ASSUMPTIONS = {
+    "fleet": "fully coupled: every vehicle driven over the road of the year with its own "
+    "speed history (vehicle sub-steps of 1 ms, lift-off included) on the deck's motion under "
+    "its wheels, all vehicles in the WheelLoads FMU (docs/traffic_on_bridge.md)",
+    "edwl": "EDWL, one-way: every vehicle driven over the road of the year with its own speed "
+    "history (vehicle sub-steps of 1 ms, lift-off included), the deck rigid to the vehicles "
+    "(docs/traffic_on_bridge.md measures what the missing feedback costs)",
+    "coupled": "fully coupled: every vehicle its own FMU on the road of the year",
+}
 
 
 def road_parameters(road_seed: int) -> dict[str, Any]:
@@ -67,7 +77,8 @@ def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
     road = {**road_parameters(road_seed(spec)), "year": float(spec.year),
             "alpha": float(spec.alpha)}  # fmt: skip
     rough = road_roughness_of(road)
-    default_step = STEP_EDWL if spec.path == "edwl" else STEP_COUPLED
+    fleet = spec.path in ("fleet", "edwl")  # the WheelLoads FMU drives the vehicles
+    default_step = STEP_FLEET if fleet else STEP_COUPLED
     step = float(spec.options.get("step", default_step))
     builder = traffic_system(
         f"case-{spec.case_id}",
@@ -80,7 +91,7 @@ def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
         tyre_seed=seeds["tyre"],
     )
     record = traffic_record_patterns()
-    if spec.path == "edwl":
+    if fleet:
         record += ["wheelloads.lift_off_steps", "wheelloads.wheel_steps"]
     run = simulate(builder, record, step=step, stop=duration)
     w = run.stack("bridge.span[{}].w_mid")
@@ -96,21 +107,17 @@ def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
         **{f"span[{j}].w_mid": w[j - 1, ::every].tolist() for j in spans},
         **{f"span[{j}].v_mid": v[j - 1, ::every].tolist() for j in spans},
     }
-    if spec.path == "edwl":
+    if fleet:
         in_air = float(run["wheelloads.lift_off_steps"][-1])
         counted = float(run["wheelloads.wheel_steps"][-1])
-        result["edwl.lift_off_share"] = in_air / counted if counted else 0.0
+        result["lift_off_share"] = in_air / counted if counted else 0.0
     result["bridge.f1_vertical_hz"] = bridge_first_vertical_frequency()
     result["road.phi_n0"] = rough.phi_n0
     result["road.phi_n0_model"] = rough.phi_n0_model
     result["road.class"] = rough.road_class
     result["assumptions"] = [
         f"{duration:g} s of CA traffic per case after the automaton's warm-up; step {step:g} s",
-        "EDWL: every vehicle driven over the road of the year with its own speed history (its "
-        "dynamic wheel loads, lift-off included, vehicle sub-steps of 1 ms), the deck rigid to "
-        "the vehicles (one-way coupling, docs/traffic_on_bridge.md)"
-        if spec.path == "edwl"
-        else "fully coupled: every vehicle its own FMU on the road of the year",
+        PATH_ASSUMPTIONS[spec.path],
         "road roughness capped at the top of class E (2.048e-3 m^3) where eq. 24 exceeds it"
         + (
             f": capped in this year (eq. 24 gives {rough.phi_n0_model:.3g} m^3)"

@@ -65,7 +65,7 @@ def _configure_system(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="kind", required=True, metavar="KIND")
     t = sub.add_parser(
         "traffic",
-        help="stochastic traffic on the 5-span bridge, fully coupled or EDWL",
+        help="stochastic traffic on the 5-span bridge (fleet, one-way EDWL, or per vehicle)",
         description="Write the SSD of a traffic-bridge system (run it with `vbi run`).",
     )
     level = t.add_mutually_exclusive_group()
@@ -76,12 +76,14 @@ def _configure_system(p: argparse.ArgumentParser) -> None:
     t.add_argument("--traffic-set", default="traffic_paper",
                    help="the CA's parameter set in ssp/params: traffic_paper (calibrated to the "
                         "paper's table 1, default) or traffic_uncalibrated")  # fmt: skip
-    t.add_argument("--path", choices=["coupled", "edwl"], default="edwl")
+    t.add_argument("--path", choices=PATHS, default="fleet",
+                   help="fleet: every vehicle in the WheelLoads FMU, two-way coupled (default); "
+                        "edwl: the same one-way; coupled: one FMU per vehicle")  # fmt: skip
     _road_arguments(t)
     t.add_argument("--tyre-seed", type=int, default=1, help="seed of the trucks' S paths")
     t.add_argument("--stop", type=float, default=60.0, help="stop time, s")
     t.add_argument("--step", type=float, default=None,
-                   help="communication step, s (default 1 ms coupled, 5 ms EDWL)")  # fmt: skip
+                   help="communication step, s (default 1 ms coupled, else 5 ms)")  # fmt: skip
     for name in ("heavy", "light", "car"):
         t.add_argument(f"--slots-{name}", type=int, default=None,
                        help=f"{name} slots (default: sized for the run)")  # fmt: skip
@@ -172,8 +174,9 @@ def configure_study(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--path",
         choices=PATHS,
-        default="edwl",
-        help="equivalent dynamic wheel loads (default) or fully coupled",
+        default="fleet",
+        help="fleet: every vehicle in the WheelLoads FMU, two-way coupled (default); edwl: "
+        "the same one-way (equivalent dynamic wheel loads); coupled: one FMU per vehicle",
     )
     p.add_argument(
         "--option",
@@ -230,7 +233,7 @@ COMMANDS = {
         (_configure_figures, _run_figures),
     ),
     "system": (
-        "write the SSD of a system: traffic on the 5-span bridge (coupled or EDWL)",
+        "write the SSD of a system: traffic on the 5-span bridge (coupled, fleet or EDWL)",
         (_configure_system, _run_system),
     ),
     "study": (

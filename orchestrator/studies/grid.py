@@ -1,7 +1,7 @@
 """The grid of the service-year study: its axes, its cases and their seeds.
 
 - ``CaseSpec``: one case of the grid (service year, traffic growth α, occupancy ρ, Monte-Carlo
-  replicate ``seed``, ``path`` "edwl" or "coupled", extra ``options``, and the study seed),
+  replicate ``seed``, ``path`` "fleet", "edwl" or "coupled", extra ``options``, and the study seed),
   with a stable ``case_id`` and the seeds of its random streams, pure functions of the spec;
 - ``StudyGrid``: the axes (defaults: the paper's 1–20 years × α 0/3/5 % × ρ 0.07/0.15/0.30),
   and ``QUICK_GRID``, the README's main job;
@@ -25,7 +25,8 @@ from orchestrator.errors import VbiError
 from orchestrator.sweep import canonical_json, to_jsonable
 
 COMPONENT = "study"
-PATHS = ("edwl", "coupled")
+#: how traffic and bridge are coupled (orchestrator/studies/systems.py: the three wirings)
+PATHS = ("fleet", "edwl", "coupled")
 #: random streams of a case and the axes each is keyed by under common random numbers: the
 #: same replicate sees the same road phases in every year and α (the road of year 12 is the
 #: road of year 1, deteriorated), and the same traffic in every year and α at one occupancy.
@@ -68,7 +69,8 @@ class CaseSpec:
     seed : int
         Monte-Carlo replicate index (0, 1, ...); the random seeds derive from it.
     path : str
-        "edwl" (equivalent dynamic wheel loads) or "coupled" (fully coupled co-simulation).
+        "fleet" (every vehicle in the WheelLoads FMU, fully coupled to the bridge), "edwl"
+        (the same, one-way: equivalent dynamic wheel loads) or "coupled" (one FMU per vehicle).
     options : dict
         Further JSON-able options of the case function (part of the case id and its seeds).
         ``common_random_numbers`` (default True) selects the seed keys of ``STREAM_AXES``.
@@ -80,7 +82,7 @@ class CaseSpec:
     alpha: float
     rho: float
     seed: int
-    path: str = "edwl"
+    path: str = "fleet"
     options: Mapping[str, Any] = field(default_factory=dict, hash=False)
     study_seed: int = 0
 
@@ -166,7 +168,7 @@ class StudyGrid:
     alphas: tuple[float, ...] = (0.0, 0.03, 0.05)
     rhos: tuple[float, ...] = (0.07, 0.15, 0.30)
     seeds: tuple[int, ...] = tuple(range(5))
-    path: str = "edwl"
+    path: str = "fleet"
     options: dict[str, Any] = field(default_factory=dict)
     study_seed: int = 20140501
 

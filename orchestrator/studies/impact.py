@@ -498,7 +498,7 @@ def mu_table(summary: Any, im0: float, rho: float | None = None, path: str | Non
     if gov.empty:
         raise ValueError(f"{COMPONENT}: no governing-span rows to build table 5 from")
     rho = _pick(gov["rho"], rho, 0.15, "rho")
-    path = _pick(gov["path"], path, "edwl", "path")
+    path = _pick(gov["path"], path, "fleet", "path")
     sub = gov[np.isclose(gov["rho"], rho) & (gov["path"] == path)]
     table = sub.pivot_table(index="year", columns="alpha", values="IM_mean") / im0
     table.columns = [f"alpha={a:g}" for a in table.columns]

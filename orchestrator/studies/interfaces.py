@@ -13,9 +13,9 @@ import re
 from pathlib import Path
 
 from orchestrator.build import build_all
+from orchestrator.contract import CONTRACT
 from orchestrator.fmu import FmuDescription
 from orchestrator.paths import FMU_CACHE, PACKAGE_ROOT
-from orchestrator.validate import CONTRACT
 
 DOC = PACKAGE_ROOT / "docs" / "interfaces.md"  # in a source checkout
 _INDEXED = re.compile(r"^(\w+)\[(\d+)\](.*)$")

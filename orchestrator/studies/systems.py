@@ -20,6 +20,7 @@ from typing import Any
 from fmus.traffic.model import TrafficConfig, TrafficModel, slot_demand
 from fmus.wheelloads.fleet import Fleet, FleetConfig, truck_seed
 from orchestrator.compose import SystemBuilder
+from orchestrator.contract import CONTRACT, Need
 from orchestrator.errors import VbiError
 from orchestrator.studies.catalogue import (
     ADAPTERS,
@@ -37,7 +38,7 @@ from orchestrator.studies.catalogue import (
     ssv,
     vehicle_parameters,
 )
-from orchestrator.validate import CONTRACT, Need
+from orchestrator.studies.grid import PATHS
 
 
 def wire_vehicle(
@@ -227,12 +228,15 @@ def write_verification_systems(folder: Path = VERIFICATION_DIR) -> list[Path]:
 
 
 # ------------------------------------------------------------------------ traffic on the bridge
-# Stochastic traffic on the 5-span bridge, two ways (docs/traffic_on_bridge.md):
+# Stochastic traffic on the 5-span bridge, three ways (docs/traffic_on_bridge.md):
 #   coupled:  Traffic -> one vehicle FMU per slot <-> Road, Bridge (every vehicle dynamic, the
 #             deck's motion fed back to the vehicles)
-#   edwl:     Traffic -> WheelLoads (each vehicle's own dynamics on the road of the case, the
-#             deck rigid to them: the equivalent dynamic wheel loads) -> Bridge
-# Both also feed the static wheel loads (a WheelLoads with static loads only, or the EDWL
+#   fleet:    Traffic -> WheelLoads (each vehicle's own dynamics on the road of the case) <->
+#             Bridge (the deck's motion under each wheel fed back): the same coupling as
+#             coupled, every vehicle in one FMU
+#   edwl:     as fleet without the feedback (the deck rigid to the vehicles: the one-way
+#             equivalent dynamic wheel loads)
+# All also feed the static wheel loads (a WheelLoads with static loads only, or the EDWL
 # one's Fz_static outputs) to a second Bridge ``bridge_static`` (one mode: only its exact
 # static solution is used) whose span[j].w_mid_static is Rs(t), the static response.
 #: modelled zone: vehicles start 150 m before the deck (4 s at the top speed) and leave it
@@ -301,9 +305,10 @@ def traffic_system(
 
     Parameters
     ----------
-    path : "coupled" | "edwl"
-        Every vehicle its own FMU through road and bridge, or the WheelLoads FMU driving each
-        vehicle on the road, its loads put on the bridge (one-way).
+    path : "coupled" | "fleet" | "edwl"
+        Every vehicle its own FMU through road and bridge; or the WheelLoads FMU driving each
+        vehicle on the road, its loads put on the bridge and the deck's motion fed back to
+        it (fleet) or not (edwl: one-way).
     road : dict
         Road FMU parameters: the road both paths drive.
     stop, step : float
@@ -372,8 +377,8 @@ def _traffic_bridge_system(
     bridge_parameters: dict[str, Any] | None,
     spans: Sequence[float] | None = None,
 ) -> SystemBuilder:
-    if path not in ("coupled", "edwl"):
-        raise VbiError(f"traffic system {name}: path = {path!r} must be 'coupled' or 'edwl'")
+    if path not in PATHS:
+        raise VbiError(f"traffic system {name}: path = {path!r} must be one of {PATHS}")
     spans = list(spans or FIVE_SPANS)
     bridge = dict(ssv("bridge_5span") if bridge_parameters is None else bridge_parameters)
     slots = {k: int(n_slots.get(k, 0)) for k in SLOT_KEYS}
@@ -390,7 +395,7 @@ def _traffic_bridge_system(
     start = _initial_deck_loads(_traffic_start(traffic, slots), types)
     static_bridge = {**bridge, **start, "n_modes_max": 1}
     bridge = {**bridge, **start}
-    wheelloads = wheelloads_parameters(road, tyre_seed, spans, vehicles=path == "edwl")
+    wheelloads = wheelloads_parameters(road, tyre_seed, spans, vehicles=path != "coupled")
     if path == "coupled":
         # document order = Gauss-Seidel order in the loop: vehicles, road, bridge (as in
         # convoy_system)
@@ -420,9 +425,12 @@ def _traffic_bridge_system(
         b.connect(f"{w}.x", f"bridge_static.slot[{j}].x")
         b.connect(f"{w}.y", f"bridge_static.slot[{j}].y")
         b.connect(f"{w}.Fz_static", f"bridge_static.slot[{j}].Fz")
-        if path == "edwl":
+        if path != "coupled":
             for var in ("x", "y", "Fz", "Fy"):
                 b.connect(f"{w}.{var}", f"bridge.slot[{j}].{var}")
+        if path == "fleet":
+            for var in ("w", "dwdt", "dwdx", "v"):
+                b.connect(f"bridge.slot[{j}].{var}", f"{w}.deck_{var}")
     return b
 
 

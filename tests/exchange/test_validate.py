@@ -14,8 +14,9 @@ from c_tools import build_c_fmu, gcc
 
 from orchestrator.build import fmu_sources
 from orchestrator.cli import main
+from orchestrator.contract import detect_role
 from orchestrator.errors import VbiError
-from orchestrator.validate import detect_role, validate_path
+from orchestrator.validate import validate_path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 

@@ -76,7 +76,7 @@ def returns_list(case: Point, workdir: Path) -> list:
 # ------------------------------------------------------------------------------ CaseSpec
 def test_case_id_is_stable_and_normalised():
     a = CaseSpec(5, 3 / 100, 0.15, 2)
-    assert a.case_id == "y05-a3-r0.15-s002-edwl"
+    assert a.case_id == "y05-a3-r0.15-s002-fleet"
     assert CaseSpec(5, 0.03, 0.15, 2).case_id == a.case_id
     assert CaseSpec(5, 0.03, 0.15, 2) == a
     b = CaseSpec(5, 0.03, 0.15, 2, "coupled", {"dt": 1e-3})

@@ -15,7 +15,7 @@ import pytest
 
 from fmus.road.parameters import ROAD_PARAMETERS, road_model
 from fmus.vehicles.contact import VehicleInputs
-from fmus.wheelloads.fleet import Fleet, FleetConfig, static_loads, vehicle_model
+from fmus.wheelloads.fleet import Fleet, FleetConfig, static_loads, truck_seed, vehicle_model
 
 G = 9.81
 REPO = Path(__file__).resolve().parents[2]
@@ -65,7 +65,7 @@ def test_an_empty_slot_parks_its_wheels_with_no_load():
 def test_a_slot_steps_its_vehicle_as_the_model_stepped_by_hand(vtype):
     road = rough_road(4)
     fleet = Fleet(FleetConfig(slot_types=(vtype,), seed=5, substep=1e-3), road=road)
-    by_hand = vehicle_model(vtype, {}, 5 * 100003 + 1, "hand")
+    by_hand = vehicle_model(vtype, {}, truck_seed(5, 1), "hand")
     v, y, dt = 27.0, -1.875, 2e-3
     drive(fleet, np.array([v]), np.array([0.0]), steps=0)
 
@@ -149,3 +149,70 @@ def test_the_compiled_fleet_equals_the_python_one():
             np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-9 * max(1.0, np.abs(b).max()))
     assert compiled.lift_off_steps == python.lift_off_steps > 0
     assert compiled.wheel_steps == python.wheel_steps > 0
+
+
+@pytest.mark.parametrize("vtype", [1, 3])
+def test_a_deck_under_the_wheels_is_ridden_as_a_surface_held_to_first_order(vtype):
+    # A deck wave given at the wheels at each communication point (as the bridge's slot
+    # outputs are) against the vehicle model stepped by hand on a road of that wave, held to
+    # first order over the step exactly as the fleet says it holds the deck.
+    a, k_wave, v, y, dt = 0.004, 2 * np.pi / 7.0, 25.0, -1.875, 5e-3
+    straight = {"A_s_min": 0.0, "A_s_max": 0.0}
+    fleet = Fleet(FleetConfig(slot_types=(vtype,), substep=1e-3,
+                              parameters={1: straight}), road=None)  # fmt: skip
+    by_hand = vehicle_model(vtype, straight if vtype == 1 else {}, truck_seed(1, 1), "hand")
+
+    def wave(x):
+        return a * np.sin(k_wave * x), a * k_wave * np.cos(k_wave * x)
+
+    def set_deck(t):  # w (+ up) and its slope at the wheels, a deck that moves as well
+        w, dwdx = wave(fleet.wheel_x)
+        fleet.deck[0], fleet.deck[1], fleet.deck[2] = w * (1 + t), w, dwdx * (1 + t)
+        return fleet.wheel_x.copy()  # where the deck was given
+
+    def hand_inputs(x, xs, t, tau):  # the deck as a road, its own rate as deck_dwdt
+        i = VehicleInputs.flat(by_hand.n_wheels, x, v, y)
+        w, dwdx = wave(xs)
+        i.road_r = w * (1 + t) + (w + v * dwdx * (1 + t)) * tau
+        i.road_drdx, i.deck_dwdt = dwdx * (1 + t), w
+        return i
+
+    active = np.array([True])
+    fleet.place(active, np.array([0.0]), np.array([v]), np.array([y]))
+    xs = set_deck(0.0)
+    fleet.place(active, np.array([0.0]), np.array([v]), np.array([y]))
+    for _ in range(2):
+        by_hand.activate(hand_inputs(0.0, xs, 0.0, 0.0))
+    for n in range(1, 201):
+        t = (n - 1) * dt
+        fleet.step(dt, active, np.array([v * n * dt]), np.array([v]), np.array([y]))
+        for j in range(5):
+            x_j = v * (t + j * 1e-3)
+            by_hand.step(1e-3, hand_inputs(x_j, xs, t, j * 1e-3))
+        fz, _, _ = by_hand.contact_forces(hand_inputs(v * n * dt, xs, t, dt))
+        np.testing.assert_allclose(fleet.fz, fz, rtol=1e-10)
+        xs = set_deck(n * dt)
+    assert np.abs(fleet.fz - fleet.fz_static).max() > 0.02 * fleet.fz_static.max()
+
+
+def test_the_compiled_fleet_equals_the_python_one_on_a_moving_deck():
+    road = rough_road(4, seed=7)
+    config = FleetConfig(slot_types=(1, 2, 3), seed=6, substep=1e-3)
+    compiled, python = Fleet(config, road), Fleet(config, road, compiled=False)
+    assert compiled.kernel is not None, compiled.kernel_reason
+    speeds, y = np.array([26.0, 20.0, 31.0]), np.array([-1.875, 1.875, -1.875])
+    active, x = np.ones(3, bool), np.array([0.0, 15.0, 30.0])
+    for fleet in (compiled, python):
+        fleet.place(active, x, speeds, y)
+    for k in range(1, 401):
+        x = x + speeds * 5e-3
+        phase = np.sin(0.05 * k + np.arange(compiled.n_wheels))
+        deck = np.array([-0.01 * (1 + phase), 0.02 * phase, 1e-3 * phase, 1e-4 * phase])
+        for fleet in (compiled, python):
+            fleet.step(5e-3, active, x, speeds, y)
+            fleet.deck[:] = deck  # the bridge's answer at the new positions
+            assert fleet.refresh(active, x, speeds, y)  # a feed-through: the loads now
+        for name in ("wheel_x", "fz", "fy"):
+            a, b = getattr(compiled, name), getattr(python, name)
+            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-9 * max(1.0, np.abs(b).max()))
+    assert compiled.wheel_steps == python.wheel_steps
