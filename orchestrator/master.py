@@ -620,6 +620,7 @@ class CoSimulation:
             "steps": self.steps_done,
             "wall_time_s": wallclock.perf_counter() - started,
             "status": status,
+            "seconds_per_instance": dict(self.seconds),
         }
 
     def match(self, patterns: list[str]) -> list[tuple[str, str]]:

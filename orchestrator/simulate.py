@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,12 +27,14 @@ from orchestrator.ssp import System
 
 @dataclass(frozen=True)
 class Run:
-    """What a run recorded: ``times`` (n_t,) s, ``data`` {instance.variable: (n_t,) array}."""
+    """What a run recorded: ``times`` (n_t,) s, ``data`` {instance.variable: (n_t,) array};
+    ``seconds`` the wall time spent in each instance (its steps, inputs set, outputs read)."""
 
     times: np.ndarray
     data: dict[str, np.ndarray]
     steps: int
     wall_time_s: float
+    seconds: dict[str, float] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
@@ -72,4 +74,5 @@ def simulate(
     )
     recorder = MemoryRecorder()
     stats = CoSimulation(system, master).run(list(record), recorder)
-    return Run(np.array(recorder.times), recorder.data, stats["steps"], stats["wall_time_s"])
+    return Run(np.array(recorder.times), recorder.data, stats["steps"], stats["wall_time_s"],
+               stats["seconds_per_instance"])  # fmt: skip
