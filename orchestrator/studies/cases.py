@@ -93,7 +93,9 @@ def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
     record = traffic_record_patterns()
     if fleet:
         record += ["wheelloads.lift_off_steps", "wheelloads.wheel_steps"]
-    run = simulate(builder, record, step=step, stop=duration, engine=spec.options.get("engine", "fmi"))
+    run = simulate(
+        builder, record, step=step, stop=duration, engine=spec.options.get("engine", "fmi")
+    )
     w = run.stack("bridge.span[{}].w_mid")
     ws = run.stack("bridge_static.span[{}].w_mid_static")
     v = run.stack("bridge.span[{}].v_mid")
