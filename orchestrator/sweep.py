@@ -9,8 +9,10 @@ afterwards). The sweep
 - writes each finished case as ``<out>/cases/<case_id>.json`` from the client process only
   (temporary file, fsync, ``os.replace``), with a SHA-256 checksum of its content, so a reader
   never sees half a file and a damaged one is detected;
-- on a new start skips every case whose file is valid, moves damaged ones aside to
-  ``cases/corrupt/`` and computes them again, and removes temporary files left by a kill;
+- on a new start skips every case whose file is valid and was computed by the same code (the
+  sweep's ``version``, a digest of what computes a case), moves damaged ones aside to
+  ``cases/corrupt/`` and stale ones (another version) to ``cases/stale/`` and computes them
+  again, and removes temporary files left by a kill;
 - runs the cases in this process (``serial=True``), on a ``LocalCluster`` (one thread per worker
   process) or on an existing scheduler; a case whose worker dies is re-run by the scheduler
   (up to ``distributed.scheduler.allowed-failures`` times), and since only the client writes,
@@ -106,12 +108,14 @@ def case_path(out_dir: Path, case_id: str) -> Path:
     return Path(out_dir) / CASES_DIR / f"{case_id}.json"
 
 
-def make_record(case: Case, outcome: Mapping[str, Any]) -> dict[str, Any]:
-    """The content of a case file, checksum included."""
+def make_record(case: Case, outcome: Mapping[str, Any], version: str = "") -> dict[str, Any]:
+    """The content of a case file, checksum included; ``version`` names the code that
+    computed it."""
     record = {
         "schema": SCHEMA,
         "case_id": case.case_id,
         "case": to_jsonable(case.to_dict(), "case"),
+        "version": version,
         "result": outcome["result"],
         "meta": outcome.get("meta", {}),
     }
@@ -120,7 +124,8 @@ def make_record(case: Case, outcome: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def verify_record(path: Path, case: Case | None = None) -> tuple[dict | None, str | None]:
-    """Read a case file: ``(record, None)`` if valid, ``(None, reason)`` if damaged or stale."""
+    """Read a case file: ``(record, None)`` if valid, ``(None, reason)`` if damaged or if it
+    describes another case (its version is checked by ``is_stale``)."""
     try:
         record = json.loads(Path(path).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -134,6 +139,14 @@ def verify_record(path: Path, case: Case | None = None) -> tuple[dict | None, st
     if case is not None and record.get("case") != to_jsonable(case.to_dict(), "case"):
         return None, "stored case description differs from the planned case"
     return record, None
+
+
+def is_stale(record: Mapping[str, Any], version: str) -> str | None:
+    """Why a valid record cannot be reused by a sweep of ``version`` (None: it can)."""
+    stored = record.get("version", "")
+    if stored == version:
+        return None
+    return f"computed by other code (version {stored[:12] or 'none'}, now {version[:12]})"
 
 
 def load_records(out_dir: Path) -> dict[str, dict]:
@@ -210,8 +223,10 @@ class SweepReport:
     reused: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
     corrupt: dict[str, str] = field(default_factory=dict)
+    stale: dict[str, str] = field(default_factory=dict)
     wall_time_s: float = 0.0
     mode: str = "serial"
+    version: str = ""
 
     @property
     def complete(self) -> bool:
@@ -237,6 +252,8 @@ class SweepReport:
             "reused": len(self.reused),
             "failed": self.failed,
             "corrupt": self.corrupt,
+            "stale": self.stale,
+            "version": self.version,
             "wall_time_s": self.wall_time_s,
         }
 
@@ -271,36 +288,43 @@ class _Progress:
             self.bar.close()
 
 
-def _scan(out_dir: Path, cases: Sequence[Case], log: logging.Logger) -> tuple[list, list, dict]:
-    """Split the plan into finished cases and cases to run; move damaged files aside."""
+def _scan(
+    out_dir: Path, cases: Sequence[Case], version: str, log: logging.Logger
+) -> tuple[list, list, dict, dict]:
+    """Split the plan into finished cases and cases to run; move damaged and stale files
+    aside (``cases/corrupt/``, ``cases/stale/``)."""
     cases_dir = Path(out_dir) / CASES_DIR
     for stray in cases_dir.glob(".*.tmp"):
         stray.unlink(missing_ok=True)  # a write interrupted by a kill: never a result
-    done, todo, corrupt = [], [], {}
+    done, todo, corrupt, stale = [], [], {}, {}
     for case in cases:
         path = case_path(out_dir, case.case_id)
         if not path.exists():
             todo.append(case)
             continue
         record, reason = verify_record(path, case)
-        if record is not None:
+        why_stale = is_stale(record, version) if record is not None else None
+        if record is not None and why_stale is None:
             done.append(case.case_id)
             continue
-        corrupt[case.case_id] = reason
-        aside = cases_dir / "corrupt"
+        kind = "corrupt" if record is None else "stale"
+        (corrupt if record is None else stale)[case.case_id] = reason or why_stale
+        aside = cases_dir / kind
         aside.mkdir(exist_ok=True)
         stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         shutil.move(str(path), aside / f"{path.name}.{stamp}")
-        log.warning("sweep: case %s: %s; moved to %s, computing it again", path, reason, aside)
+        if record is None:
+            log.warning("sweep: case %s: %s; moved to %s, computing it again", path, reason, aside)
         todo.append(case)
-    return done, todo, corrupt
+    return done, todo, corrupt, stale
 
 
 def _store(out_dir: Path, case: Case, outcome: Mapping[str, Any], report: SweepReport) -> bool:
     """Write one outcome (result or error file); True if it was a result."""
     error_file = Path(out_dir) / CASES_DIR / f"{case.case_id}.error.json"
     if outcome.get("status") == "ok":
-        write_json_atomic(case_path(out_dir, case.case_id), make_record(case, outcome))
+        record = make_record(case, outcome, report.version)
+        write_json_atomic(case_path(out_dir, case.case_id), record)
         error_file.unlink(missing_ok=True)
         report.computed.append(case.case_id)
         return True
@@ -324,6 +348,7 @@ def run_sweep(
     progress: bool = True,
     desc: str = "cases",
     logger: logging.Logger | None = None,
+    version: str = "",
 ) -> SweepReport:
     """Compute every case not yet finished under ``out_dir`` and write each as it finishes.
 
@@ -344,6 +369,9 @@ def run_sweep(
         Worker processes of the local cluster (default: the CPU count).
     progress : bool
         Show a progress bar on stderr.
+    version : str
+        A digest of the code that computes a case: a stored case of another version is
+        computed again (``SweepReport.stale`` says which and why).
 
     Returns
     -------
@@ -367,9 +395,11 @@ def run_sweep(
     out_dir = Path(out_dir)
     (out_dir / CASES_DIR).mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    done, todo, corrupt = _scan(out_dir, cases, log)
+    done, todo, corrupt, stale = _scan(out_dir, cases, version, log)
     mode = "serial" if serial else (f"dask {scheduler}" if scheduler else "dask local")
-    report = SweepReport(out_dir, ids, reused=done, corrupt=corrupt, mode=mode)
+    report = SweepReport(
+        out_dir, ids, reused=done, corrupt=corrupt, stale=stale, mode=mode, version=version
+    )
     bar = _Progress(len(todo), len(done), progress, desc)
     try:
         if todo and serial:

@@ -66,6 +66,59 @@ def invalid_years(table: pd.DataFrame, rho: float, path: str) -> dict[int, str]:
     return dict(sorted(out.items()))
 
 
+def table5_file(
+    table5: pd.DataFrame,
+    summary: pd.DataFrame,
+    table: pd.DataFrame,
+    im0: float,
+    fit: impact.MuFit | None,
+) -> pd.DataFrame:
+    """Table 5 as written to ``tables/table5.csv``: per year, our μ_t for each α (columns
+    ``alpha=a``) and their mean, the paper's beside them, the 95 % CI of each μ_t over the
+    seeds (``alpha=a ci_low``/``ci_high``: the IM's CI divided by IM0) with the number of
+    seeds, the road class of the year for each α, our fit and its residual, and ``valid``."""
+    t5 = table5.copy()
+    paper = impact.PAPER_TABLE5
+    for key in (0.0, 0.03, 0.05, "mean"):
+        label = f"paper alpha={key:g}" if key != "mean" else "paper mean"
+        t5[label] = [paper[key][y - 1] if 1 <= y <= 20 else math.nan for y in t5.index]
+    rho, path = table5.attrs["rho"], table5.attrs["path"]
+    gov = summary[(summary["location"] == "governing") & (summary["path"] == path)]
+    gov = gov[np.isclose(gov["rho"].astype(float), float(rho))]
+    cases = table[(table["location"] == "governing") & (table["path"] == path)]
+    cases = cases[np.isclose(cases["rho"].astype(float), float(rho))]
+    for alpha in sorted(set(gov["alpha"])):
+        col = f"alpha={alpha:g}"
+        cell = gov[np.isclose(gov["alpha"], alpha)].set_index("year")
+        t5[f"{col} ci_low"] = cell["IM_ci_low"].reindex(t5.index) / im0
+        t5[f"{col} ci_high"] = cell["IM_ci_high"].reindex(t5.index) / im0
+        t5[f"{col} n_seeds"] = cell["n_seeds"].reindex(t5.index)
+        if "road.class" in cases:
+            by_year = cases[np.isclose(cases["alpha"], alpha)].groupby("year")["road.class"]
+            t5[f"{col} road class"] = by_year.first().reindex(t5.index)
+    valid = ~t5.index.isin(list(table5.attrs.get("invalid_years", {})))
+    t5["fit"] = fit(t5.index.to_numpy(float)) if fit is not None else math.nan
+    t5["residual"] = t5["mean"] - t5["fit"]
+    t5["valid"] = valid
+    return t5
+
+
+def class_changes(table5_csv: pd.DataFrame) -> dict[str, list[tuple[int, int]]]:
+    """For each α of a ``table5_file`` frame: [(year, road class)] where the class changes
+    (its first year included)."""
+    out: dict[str, list[tuple[int, int]]] = {}
+    for col in table5_csv.columns:
+        if not col.endswith(" road class"):
+            continue
+        changes, last = [], None
+        for year, value in table5_csv[col].items():
+            if isinstance(value, int | float) and math.isfinite(value) and value != last:
+                changes.append((int(year), int(value)))
+                last = value
+        out[col.removesuffix(" road class")] = changes
+    return out
+
+
 def _resolve_f1(records: list[dict], f1_hz: float | None) -> tuple[float, str]:
     if f1_hz is not None:
         if not (math.isfinite(f1_hz) and f1_hz > 0):
@@ -139,20 +192,21 @@ def analyse(
     summary.to_csv(tables / "summary.csv", index=False)
     summary.to_parquet(tables / "summary.parquet", index=False)
     if table5 is not None:
-        t5 = table5.copy()
-        paper = impact.PAPER_TABLE5
-        for key in (0.0, 0.03, 0.05, "mean"):
-            label = f"paper alpha={key:g}" if key != "mean" else "paper mean"
-            t5[label] = [paper[key][y - 1] if 1 <= y <= 20 else math.nan for y in t5.index]
-        t5["valid"] = ~t5.index.isin(list(table5.attrs.get("invalid_years", {})))
-        t5.to_csv(tables / "table5.csv")
+        table5_file(table5, summary, table, im0, fit).to_csv(tables / "table5.csv")
     import pandas as pd
 
     pd.DataFrame(codes).to_csv(tables / "codes.csv", index=False)
+    fitted = [] if table5 is None else [
+        int(y) for y in table5.index if y not in table5.attrs.get("invalid_years", {})
+    ]  # fmt: skip
     write_json_atomic(
         tables / "fit.json",
         {
             "fit": fit.as_dict() if fit else None,
+            "fitted_years": fitted if fit else [],
+            "residuals": {str(y): float(table5.loc[y, "mean"] - fit(y)) for y in fitted}
+            if fit
+            else {},  # fmt: skip
             "note": fit_note,
             "f1_hz": f1,
             "f1_source": f1_source,

@@ -22,6 +22,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +30,18 @@ import numpy as np
 
 from fmus.road.model import Roughness
 from fmus.road.parameters import ROAD_PARAMETERS, road_roughness
+from orchestrator.build import content_hash
+from orchestrator.paths import PACKAGE_ROOT, SSP_DIR
 from orchestrator.simulate import simulate
-from orchestrator.studies.catalogue import bridge_first_vertical_frequency, ssv
+from orchestrator.studies.catalogue import (
+    ADAPTERS,
+    BRIDGE,
+    ROAD,
+    TRAFFIC,
+    WHEELLOADS,
+    bridge_first_vertical_frequency,
+    ssv,
+)
 from orchestrator.studies.grid import CaseSpec, derive_seed
 from orchestrator.studies.impact import response_summary
 from orchestrator.studies.systems import traffic_record_patterns, traffic_system
@@ -48,6 +59,31 @@ PATH_ASSUMPTIONS = {
     "(docs/traffic_on_bridge.md measures what the missing feedback costs)",
     "coupled": "fully coupled: every vehicle its own FMU on the road of the year",
 }
+
+
+#: the modules that build, run and read a case's system (beside the FMUs and parameter sets)
+CASE_MODULES = (
+    "orchestrator/studies/cases.py", "orchestrator/studies/systems.py",
+    "orchestrator/studies/catalogue.py", "orchestrator/studies/grid.py",
+    "orchestrator/studies/impact.py", "orchestrator/master.py", "orchestrator/fmu.py",
+    "orchestrator/inprocess.py", "orchestrator/simulate.py", "orchestrator/compose.py",
+    "orchestrator/ssp.py",
+)  # fmt: skip
+
+
+def code_version() -> str:
+    """A digest of everything that computes a case: the content of every FMU a case may use
+    (``orchestrator.build.content_hash``: their Python, kernels, data), the parameter sets of
+    ssp/params and the modules of ``CASE_MODULES``. A study reuses a stored case only if it
+    was computed by this version (``orchestrator.sweep``)."""
+    digest = hashlib.sha256()
+    for adapter in sorted({BRIDGE, ROAD, TRAFFIC, WHEELLOADS, *ADAPTERS.values()}):
+        digest.update(content_hash(PACKAGE_ROOT / adapter, {}).encode())
+    for path in [*sorted((SSP_DIR / "params").glob("*.ssv")),
+                 *(PACKAGE_ROOT / m for m in CASE_MODULES)]:  # fmt: skip
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
 
 
 def road_parameters(road_seed: int) -> dict[str, Any]:

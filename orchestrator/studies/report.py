@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from orchestrator.studies import impact
-from orchestrator.studies.analysis import Analysis
+from orchestrator.studies.analysis import Analysis, class_changes, table5_file
 from orchestrator.sweep import SweepReport
 
 if TYPE_CHECKING:  # pandas comes with the analysis' tables
@@ -160,9 +160,13 @@ def fig16(a: Analysis, out: Path) -> Path | None:
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     years = t5.index.to_numpy(float)
+    full = table5_file(t5, a.summary, a.table, a.im0, a.fit)
     for col in t5.columns:
         if col.startswith("alpha="):
-            ax1.plot(years, t5[col], marker="o", ms=3, label=f"ours, {col}")
+            low, high = full[f"{col} ci_low"], full[f"{col} ci_high"]
+            err = np.vstack([t5[col] - low, high - t5[col]])
+            ax1.errorbar(years, t5[col], yerr=None if np.isnan(err).all() else err,
+                         marker="o", ms=3, capsize=2, label=f"ours, {col} (95 % CI)")  # fmt: skip
     paper_years = np.arange(1, 21)
     for key in (0.0, 0.03, 0.05):
         ax1.plot(paper_years, impact.PAPER_TABLE5[key], ls=":", lw=1, label=f"paper, alpha={key:g}")
@@ -329,23 +333,54 @@ def _paper_rows(a: Analysis) -> list[list[Any]]:
 def _table5_html(a: Analysis) -> str:
     if a.table5 is None:
         return "<p>No table 5: " + _e(a.fit_note) + "</p>"
-    t5 = a.table5
-    cols = list(t5.columns)
+    t5 = table5_file(a.table5, a.summary, a.table, a.im0, a.fit)
+    alphas = [c for c in a.table5.columns if c.startswith("alpha=")]
     header = (
         ["year"]
-        + [f"ours {c}" for c in cols]
+        + [f"ours {c} [95 % CI], road class" for c in alphas]
+        + ["ours mean", "our fit", "residual"]
         + ["paper α=0", "paper α=3%", "paper α=5%", "paper mean"]
     )
     rows = []
+    invalid = a.table5.attrs.get("invalid_years", {})
     for y, r in t5.iterrows():
-        paper = [
-            impact.PAPER_TABLE5[k][y - 1] if 1 <= y <= 20 else math.nan
-            for k in (0.0, 0.03, 0.05, "mean")
-        ]
-        invalid = y in t5.attrs.get("invalid_years", {})
-        year = f"{y} (outside validity, not fitted)" if invalid else str(y)
-        rows.append([_Raw(_e(year))] + [r[c] for c in cols] + paper)
-    return _table(header, rows) + _invalid_html(t5.attrs.get("invalid_years", {}))
+        cells: list[Any] = [_Raw(_e(f"{y} (outside validity, not fitted)" if y in invalid
+                                   else str(y)))]  # fmt: skip
+        for c in alphas:
+            road = r.get(f"{c} road class", math.nan)
+            road_text = f", {_ROAD_CLASS.get(int(road), '?')}" if _finite(road) else ""
+            ci = (f" [{_num(r[f'{c} ci_low'], 3)}, {_num(r[f'{c} ci_high'], 3)}]"
+                  if _finite(r.get(f"{c} ci_low", math.nan)) else "")  # fmt: skip
+            cells.append(_Raw(f"{_num(r[c], 3)}{ci}{road_text}"))
+        cells += [r["mean"], r["fit"], r["residual"]]
+        cells += [r[f"paper alpha={k:g}"] for k in (0.0, 0.03, 0.05)] + [r["paper mean"]]
+        rows.append(cells)
+    n = int(t5[[f"{c} n_seeds" for c in alphas]].min().min()) if alphas else 0
+    note = (
+        f"<p>μ_t = IM_t / IM0 with IM_t the mean over {n} or more seeds of the governing "
+        "span's IM; the interval is the 95 % Student-t interval over the seeds divided by IM0 "
+        "(none with one seed); road class as the paper's table 2 names it (A very good … E "
+        "very poor) for the road of that year and α. Fit and residual: the mean column "
+        "against our fit over the fitted years (tables/fit.json).</p>"
+    )
+    return _table(header, rows) + note + _class_html(t5) + _invalid_html(invalid)
+
+
+#: the paper's table 2 names of the road classes
+_ROAD_CLASS = {1: "A", 2: "B", 3: "C", 4: "D", 5: "E"}
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and math.isfinite(x)
+
+
+def _class_html(t5: pd.DataFrame) -> str:
+    """The years in which the road changes class, per α."""
+    items = []
+    for col, changes in class_changes(t5).items():
+        steps = ", ".join(f"{_ROAD_CLASS.get(c, c)} from year {y}" for y, c in changes)
+        items.append(f"<li>{_e(col.replace('alpha=', 'α = '))}: {_e(steps)}</li>")
+    return f"<p>Road class by year:</p><ul>{''.join(items)}</ul>" if items else ""
 
 
 def _invalid_html(invalid: dict[int, str]) -> str:
@@ -386,14 +421,26 @@ def _codes_html(a: Analysis) -> str:
             ]
         )
         if a.fit is not None:
+            lo, hi = _fitted_range(a)
+            outside = not (lo <= years <= hi)
+            basis = f"year {years}" + (
+                f" — EXTRAPOLATED: outside the fitted years {lo}–{hi}" if outside else ""
+            )
             rows.append(
                 [
                     _Raw("eq. 29 with our μ_t fit"),
-                    _Raw(f"year {years}"),
+                    _Raw(f"<span class='warn'>{_e(basis)}</span>" if outside else _e(basis)),
                     float(impact.proposed_im(years, a.f1_hz, a.fit.params)),
                 ]
             )
     return _table(["code / formula", "basis", "IM"], rows)
+
+
+def _fitted_range(a: Analysis) -> tuple[int, int]:
+    """First and last year the μ_t fit was made over."""
+    invalid = a.table5.attrs.get("invalid_years", {}) if a.table5 is not None else {}
+    years = [int(y) for y in a.table5.index if y not in invalid] if a.table5 is not None else []
+    return (min(years), max(years)) if years else (0, -1)
 
 
 _GOV_WORD = {"static": "Rs", "dynamic": "Rd"}
@@ -499,9 +546,10 @@ def write_report(out_dir: Path, a: Analysis, sweep: SweepReport, info: dict) -> 
     grid = info["grid"]
     status = (
         f"{len(sweep.planned)} cases planned: {len(sweep.computed)} computed in this run, "
-        f"{len(sweep.reused)} reused from earlier runs, {len(sweep.failed)} failed, "
+        f"{len(sweep.reused)} reused from earlier runs (same inputs, same code), "
+        f"{len(sweep.stale)} stored by other code and recomputed, {len(sweep.failed)} failed, "
         f"{len(sweep.corrupt)} damaged files found and recomputed ({sweep.mode}, "
-        f"{sweep.wall_time_s:.1f} s)"
+        f"{sweep.wall_time_s:.1f} s; code version {sweep.version[:12] or 'not tracked'})"
     )
     problems = "".join(
         f"<li class='warn'>damaged: {_e(c)}: {_e(r)}</li>" for c, r in sweep.corrupt.items()

@@ -145,7 +145,7 @@ def run_study(
     }
     write_json_atomic(out_dir / "study.json", info)
     t0 = time.time()
-    _prepare(case_function, cases, serial, n_workers)
+    version = _code_version(case_function)
     sweep = run_sweep(
         cases,
         case_function,
@@ -155,6 +155,7 @@ def run_study(
         n_workers=n_workers,
         progress=progress,
         desc=out_dir.name,
+        version=version,
     )
     info["runs"].append(
         {
@@ -162,6 +163,7 @@ def run_study(
             "mode": sweep.mode,
             "computed": len(sweep.computed),
             "reused": len(sweep.reused),
+            "stale": len(sweep.stale),
             "failed": sweep.failed,
             "corrupt": sweep.corrupt,
             "wall_time_s": sweep.wall_time_s,
@@ -178,18 +180,13 @@ def run_study(
     return StudyResult(out_dir, sweep, analysis, path)
 
 
-def _prepare(
-    case_function: CaseFunction | str, cases: list[CaseSpec], serial: bool, n_workers: int | None
-) -> None:
-    """Run the case function module's ``prepare(cases, serial, n_workers)`` if it has one.
-
-    Work shared by many cases (the EDWL databases of orchestrator.studies.cases) is done once,
-    here, before the sweep, rather than by whichever worker needs it first.
-    """
+def _code_version(case_function: CaseFunction | str) -> str:
+    """The case function module's ``code_version()`` (a digest of the code that computes a
+    case, e.g. ``orchestrator.studies.cases.code_version``), or "" if it has none: stored
+    cases are then reused whatever computed them."""
     module = getattr(resolve_function(case_function), "__module__", None)
-    hook = getattr(importlib.import_module(module), "prepare", None) if module else None
-    if callable(hook):
-        hook(cases, serial=serial, n_workers=n_workers)
+    hook = getattr(importlib.import_module(module), "code_version", None) if module else None
+    return str(hook()) if callable(hook) else ""
 
 
 # ------------------------------------------------------------------------------ command line
@@ -283,8 +280,8 @@ def run_command(args: argparse.Namespace) -> int:
     s = result.sweep
     print(
         f"{len(s.planned)} cases: {len(s.computed)} computed, {len(s.reused)} reused, "
-        f"{len(s.failed)} failed, {len(s.corrupt)} damaged and recomputed "
-        f"in {s.wall_time_s:.1f} s -> {out}"
+        f"{len(s.failed)} failed (recomputed: {len(s.corrupt)} damaged, {len(s.stale)} stored "
+        f"by other code) in {s.wall_time_s:.1f} s -> {out}"
     )
     for cid, reason in s.corrupt.items():
         print(f"  damaged: {cid}: {reason}")

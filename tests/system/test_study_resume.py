@@ -96,8 +96,8 @@ def test_study_outputs_and_report(tmp_path):
     assert len(csv) == len(pq) == 20 * 4  # three spans + governing
     pd.testing.assert_frame_equal(csv, pq, check_dtype=False)
     # IM recomputed here from the raw case files equals the table's
-    one = json.loads(case_path(out, "y08-a3-r0.15-s001-edwl").read_text())["result"]
-    gov_rows = csv[(csv["case_id"] == "y08-a3-r0.15-s001-edwl") & (csv["location"] == "governing")]
+    one = json.loads(case_path(out, "y08-a3-r0.15-s001-fleet").read_text())["result"]
+    gov_rows = csv[(csv["case_id"] == "y08-a3-r0.15-s001-fleet") & (csv["location"] == "governing")]
     rs = {j: one[f"span[{j}].w_mid_static.max_abs"] for j in (1, 2, 3)}
     g = max(rs, key=rs.get)
     assert gov_rows["span"].item() == g
@@ -157,7 +157,7 @@ def test_years_outside_the_case_functions_validity_are_left_out_of_the_fit(tmp_p
 def test_one_corrupted_case_is_reported_and_only_it_recomputed(tmp_path):
     out = tmp_path / "s"
     first = run_study(GRID, standin_case, out, serial=True, progress=False, report=False)
-    victim = case_path(out, "y04-a0-r0.15-s001-edwl")
+    victim = case_path(out, "y04-a0-r0.15-s001-fleet")
     original = json.loads(victim.read_text())
     others = {
         p: (p.read_bytes(), p.stat().st_mtime_ns)
@@ -166,16 +166,16 @@ def test_one_corrupted_case_is_reported_and_only_it_recomputed(tmp_path):
     }
     victim.write_bytes(victim.read_bytes()[:-40])  # a truncated file
     again = run_study(GRID, standin_case, out, serial=True, progress=False, report=False)
-    assert list(again.sweep.corrupt) == ["y04-a0-r0.15-s001-edwl"]
-    assert "unreadable" in again.sweep.corrupt["y04-a0-r0.15-s001-edwl"]
-    assert again.sweep.computed == ["y04-a0-r0.15-s001-edwl"]
+    assert list(again.sweep.corrupt) == ["y04-a0-r0.15-s001-fleet"]
+    assert "unreadable" in again.sweep.corrupt["y04-a0-r0.15-s001-fleet"]
+    assert again.sweep.computed == ["y04-a0-r0.15-s001-fleet"]
     assert len(again.sweep.reused) == len(first.sweep.computed) - 1
     for p, (data, mtime) in others.items():
         assert p.read_bytes() == data and p.stat().st_mtime_ns == mtime
     assert json.loads(victim.read_text())["result"] == original["result"]
     assert len(list((out / "cases" / "corrupt").iterdir())) == 1  # kept aside for a look
     runs = json.loads((out / "study.json").read_text())["runs"]
-    assert list(runs[-1]["corrupt"]) == ["y04-a0-r0.15-s001-edwl"]
+    assert list(runs[-1]["corrupt"]) == ["y04-a0-r0.15-s001-fleet"]
 
 
 def test_cli_reports_the_damaged_case(tmp_path, capsys):
@@ -199,14 +199,14 @@ def test_cli_reports_the_damaged_case(tmp_path, capsys):
         "--no-report",
     ]
     assert run_command(parser.parse_args(argv)) == 0
-    case = case_path(tmp_path / "c", "y02-a3-r0.15-s000-edwl")
+    case = case_path(tmp_path / "c", "y02-a3-r0.15-s000-fleet")
     text = case.read_text()
     case.write_text(text.replace('"traffic.speed": 2', '"traffic.speed": 3'))  # an edited value
     capsys.readouterr()
     assert run_command(parser.parse_args(argv)) == 0
     printed = capsys.readouterr().out
     assert "8 cases: 1 computed, 7 reused, 0 failed, 1 damaged" in printed
-    assert "damaged: y02-a3-r0.15-s000-edwl: checksum does not match" in printed
+    assert "damaged: y02-a3-r0.15-s000-fleet: checksum does not match" in printed
 
 
 def test_a_folder_holds_one_study_seed(tmp_path):

@@ -212,6 +212,25 @@ def test_serial_sweep_writes_and_resumes(tmp_path):
         sweep.run_sweep([Point(1, 1), Point(1, 1)], closed_form, tmp_path, serial=True)
 
 
+def test_a_case_computed_by_other_code_is_computed_again(tmp_path):
+    cases = [Point(0.5, 0), Point(1.0, 0)]
+    first = sweep.run_sweep(cases, closed_form, tmp_path, serial=True, progress=False,
+                            version="v1")  # fmt: skip
+    assert first.records()[0]["version"] == "v1"
+    CALLS.clear()
+    same = sweep.run_sweep(cases, closed_form, tmp_path, serial=True, progress=False,
+                           version="v1")  # fmt: skip
+    assert CALLS == [] and len(same.reused) == 2 and not same.stale
+    other = sweep.run_sweep(cases, closed_form, tmp_path, serial=True, progress=False,
+                            version="v2")  # fmt: skip
+    assert sorted(CALLS) == sorted(c.case_id for c in cases) and not other.reused
+    assert set(other.stale) == {c.case_id for c in cases}
+    assert "version v1, now v2" in other.stale[cases[0].case_id]
+    kept = list((tmp_path / "cases" / "stale").iterdir())  # the old results are not lost
+    assert len(kept) == 2 and all(r["version"] == "v2" for r in other.records())
+    assert json.loads((tmp_path / "sweep.json").read_text())["stale"] == other.stale
+
+
 def test_a_failing_case_is_reported_and_retried_next_time(tmp_path):
     cases = [Point(0.1, 0), Point(0.2, 0, fail=True), Point(0.3, 0)]
     rep = sweep.run_sweep(cases, closed_form, tmp_path, serial=True, progress=False)
