@@ -23,6 +23,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ from orchestrator.studies.catalogue import (
     bridge_first_vertical_frequency,
     ssv,
 )
-from orchestrator.studies.grid import CaseSpec, derive_seed
+from orchestrator.studies.grid import CaseSpec, StudyError, derive_seed
 from orchestrator.studies.impact import response_summary
 from orchestrator.studies.systems import traffic_record_patterns, traffic_system
 
@@ -86,6 +87,37 @@ def code_version() -> str:
     return digest.hexdigest()
 
 
+#: the options a case takes (``vbi study --option KEY=VALUE``): type, what it sets
+CASE_OPTIONS: dict[str, tuple[type | tuple[type, ...], str]] = {
+    "duration": ((int, float), f"s of traffic per case (> 0, default {DURATION:g})"),
+    "step": ((int, float), "communication step, s (> 0; default 5 ms, 1 ms coupled)"),
+    "one_road": (bool, "every replicate drives the study's one road (default false)"),
+    "common_random_numbers": (bool, "replicates keep their road and traffic over years, α "
+                              "(default true; orchestrator.studies.grid)"),
+    "engine": (str, "the master's engine: fmi (default) or in-process"),
+    "traffic_set": (str, "the CA's parameter set in ssp/params (default traffic_paper)"),
+}  # fmt: skip
+
+
+def check_options(options: dict[str, Any]) -> None:
+    """A StudyError naming the first unknown or bad option (``CASE_OPTIONS``)."""
+    for key, value in options.items():
+        if key not in CASE_OPTIONS:
+            raise StudyError(
+                f"study: --option {key}={value!r}: unknown option; known: "
+                + ", ".join(CASE_OPTIONS)
+            )
+        kind, text = CASE_OPTIONS[key]
+        if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
+            raise StudyError(f"study: --option {key}={value!r}: must be {text}")
+        if key in ("duration", "step") and not (math.isfinite(value) and value > 0):
+            raise StudyError(f"study: --option {key}={value!r}: must be > 0")
+        if key == "engine" and value not in ("fmi", "in-process"):
+            raise StudyError(f"study: --option engine={value!r}: must be fmi or in-process")
+        if key == "traffic_set" and not (SSP_DIR / "params" / f"{value}.ssv").is_file():
+            raise StudyError(f"study: --option traffic_set={value!r}: no ssp/params/{value}.ssv")
+
+
 def road_parameters(road_seed: int) -> dict[str, Any]:
     """Road FMU parameters of a replicate, roughness from the deterioration model."""
     return {**ssv("road_deterioration"), "seed": int(road_seed), "roughness_mode": 1}
@@ -107,6 +139,7 @@ def road_roughness_of(road: dict[str, Any]) -> Roughness:
 
 def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
     """One case of the study (module docstring); pure: the result depends on ``spec`` only."""
+    check_options(dict(spec.options))
     seeds = spec.seeds()
     duration = float(spec.options.get("duration", DURATION))
     # the road of the year, as the Road FMU itself makes it (deterioration model and cap)
@@ -125,6 +158,7 @@ def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
         stop=duration,
         step=step,
         tyre_seed=seeds["tyre"],
+        traffic_set=str(spec.options.get("traffic_set", "traffic_paper")),
     )
     record = traffic_record_patterns()
     if fleet:

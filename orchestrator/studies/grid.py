@@ -25,6 +25,8 @@ from orchestrator.errors import VbiError
 from orchestrator.sweep import canonical_json, to_jsonable
 
 COMPONENT = "study"
+#: the largest seed: what an FMI Integer parameter (a Traffic FMU's seed) holds, 31 bits
+MAX_SEED = 2**31 - 1
 #: how traffic and bridge are coupled (orchestrator/studies/systems.py: the three wirings)
 PATHS = ("fleet", "edwl", "coupled")
 #: random streams of a case and the axes each is keyed by under common random numbers: the
@@ -95,19 +97,19 @@ class CaseSpec:
             if isinstance(value, bool) or not float(value).is_integer():
                 raise bad(name, value, "must be an integer")
             object.__setattr__(self, name, int(value))
-        if self.year < 0:
-            raise bad("year", self.year, "must be >= 0")
-        if self.seed < 0 or self.study_seed < 0:
-            raise bad("seed", (self.seed, self.study_seed), "must be >= 0")
-        for name, lo, hi in (("alpha", 0.0, 1.0), ("rho", 0.0, 1.0)):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and lo <= value <= hi) or (name == "rho" and value == 0):
-                raise bad(
-                    name,
-                    value,
-                    f"must be a fraction in {'(' if name == 'rho' else '['}{lo:g}, {hi:g}]",
-                )
-            object.__setattr__(self, name, canonical_number(value))
+        if self.year < 1:
+            raise bad("year", self.year, "must be a service year >= 1")
+        for name in ("seed", "study_seed"):
+            value = getattr(self, name)
+            if not 0 <= value <= MAX_SEED:
+                raise bad(name, value, f"must be in [0, {MAX_SEED}] (an FMI Integer, 31 bits)")
+        alpha, rho = float(self.alpha), float(self.rho)
+        if not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+            raise bad("alpha", alpha, "must be a fraction in [0, 1]")
+        if not (math.isfinite(rho) and 0.0 < rho < 1.0):
+            raise bad("rho", rho, "must be an occupancy in (0, 1): a full road cannot move")
+        object.__setattr__(self, "alpha", canonical_number(alpha))
+        object.__setattr__(self, "rho", canonical_number(rho))
         if self.path not in PATHS:
             raise bad("path", self.path, f"is not one of {PATHS}")
         try:

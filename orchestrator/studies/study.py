@@ -22,13 +22,17 @@ own, ``orchestrator.studies.cases.run_case``; ``--case-function`` names another.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import importlib
 import json
 import logging
+import os
 import re
+import socket
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -128,11 +132,62 @@ def run_study(
     report : bool
         Write figures and ``report.html``.
     """
+    cases = grid.cases()  # a bad grid is one line before anything is written
+    _check_options(case_function, grid.options)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with _folder_lock(out_dir):
+        return _run_locked(
+            grid, cases, case_function, out_dir, f1_hz=f1_hz, spans_m=spans_m,
+            governing=governing, serial=serial, scheduler=scheduler, n_workers=n_workers,
+            progress=progress, report=report, command=command,
+        )  # fmt: skip
+
+
+@contextlib.contextmanager
+def _folder_lock(out_dir: Path) -> Iterator[None]:
+    """Hold ``out_dir/.lock`` for the whole study: a second study on the same folder is
+    refused at once (it would compute the same cases again) instead of racing the first."""
+    path = out_dir / ".lock"
+    with open(path, "a+") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise VbiError(
+                f"{COMPONENT}: {out_dir} is in use by another vbi study ({holder}); wait for "
+                "it to finish or choose another --name"
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()} on {socket.gethostname()}")
+        handle.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _run_locked(
+    grid: StudyGrid,
+    cases: list[CaseSpec],
+    case_function: CaseFunction | str,
+    out_dir: Path,
+    *,
+    f1_hz: float | None,
+    spans_m: Sequence[float] | None,
+    governing: str,
+    serial: bool,
+    scheduler: str | None,
+    n_workers: int | None,
+    progress: bool,
+    report: bool,
+    command: list[str] | None,
+) -> StudyResult:
+    """``run_study`` once its folder is held."""
     fn_name = function_name(case_function)
     old = _check_study_file(out_dir, grid, fn_name)
-    cases = grid.cases()
     info = {
         "name": out_dir.name,
         "grid": grid.as_dict(),
@@ -180,13 +235,27 @@ def run_study(
     return StudyResult(out_dir, sweep, analysis, path)
 
 
+def _hook(case_function: CaseFunction | str, name: str) -> Callable[..., Any] | None:
+    """The function ``name`` of the case function's module, if it has one."""
+    module = getattr(resolve_function(case_function), "__module__", None)
+    hook = getattr(importlib.import_module(module), name, None) if module else None
+    return hook if callable(hook) else None
+
+
+def _check_options(case_function: CaseFunction | str, options: Mapping[str, Any]) -> None:
+    """The case function module's ``check_options(options)`` (a StudyError naming a bad or
+    unknown option), if it has one."""
+    hook = _hook(case_function, "check_options")
+    if hook is not None:
+        hook(options)
+
+
 def _code_version(case_function: CaseFunction | str) -> str:
     """The case function module's ``code_version()`` (a digest of the code that computes a
     case, e.g. ``orchestrator.studies.cases.code_version``), or "" if it has none: stored
     cases are then reused whatever computed them."""
-    module = getattr(resolve_function(case_function), "__module__", None)
-    hook = getattr(importlib.import_module(module), "code_version", None) if module else None
-    return str(hook()) if callable(hook) else ""
+    hook = _hook(case_function, "code_version")
+    return str(hook()) if hook is not None else ""
 
 
 # ------------------------------------------------------------------------------ command line
@@ -195,6 +264,8 @@ def parse_int_list(text: str, name: str = "list") -> tuple[int, ...]:
     out: list[int] = []
     for part in str(text).split(","):
         part = part.strip()
+        if not part:
+            raise StudyError(f"{COMPONENT}: --{name} {text!r}: an empty entry (give e.g. 1-20)")
         m = re.fullmatch(r"(\d+)\s*-\s*(\d+)", part)
         try:
             if m:
@@ -216,6 +287,8 @@ def parse_float_list(text: str, name: str = "list") -> tuple[float, ...]:
     out = []
     for part in str(text).split(","):
         part = part.strip()
+        if not part:
+            raise StudyError(f"{COMPONENT}: --{name} {text!r}: an empty entry")
         try:
             out.append(float(part[:-1]) / 100 if part.endswith("%") else float(part))
         except ValueError:
@@ -244,9 +317,9 @@ def grid_from_args(args: argparse.Namespace) -> StudyGrid:
             raise VbiError(f"{COMPONENT}: --seeds {args.seeds} must be >= 1")
         seeds = tuple(range(args.seeds))
     return StudyGrid(
-        years=parse_int_list(args.years, "years") if args.years else base.years,
-        alphas=parse_float_list(args.alphas, "alphas") if args.alphas else base.alphas,
-        rhos=parse_float_list(args.rhos, "rhos") if args.rhos else base.rhos,
+        years=parse_int_list(args.years, "years") if args.years is not None else base.years,
+        alphas=parse_float_list(args.alphas, "alphas") if args.alphas is not None else base.alphas,
+        rhos=parse_float_list(args.rhos, "rhos") if args.rhos is not None else base.rhos,
         seeds=seeds,
         path=args.path,
         options={**base.options, **dict(_parse_option(o) for o in args.option)},

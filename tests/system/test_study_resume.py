@@ -205,7 +205,7 @@ def test_cli_reports_the_damaged_case(tmp_path, capsys):
     capsys.readouterr()
     assert run_command(parser.parse_args(argv)) == 0
     printed = capsys.readouterr().out
-    assert "8 cases: 1 computed, 7 reused, 0 failed, 1 damaged" in printed
+    assert "8 cases: 1 computed, 7 reused, 0 failed (recomputed: 1 damaged" in printed
     assert "damaged: y02-a3-r0.15-s000-fleet: checksum does not match" in printed
 
 
@@ -269,3 +269,46 @@ def test_killed_study_resumes_without_recomputing(tmp_path, serial):
     assert set(res.sweep.reused) == finished
     assert set(res.sweep.computed) == {c.case_id for c in grid.cases()} - finished
     assert not list((out / "cases").glob(".*.tmp"))
+
+
+def test_a_second_study_on_a_busy_folder_is_refused_and_nothing_is_computed_twice(tmp_path):
+    out = tmp_path / "busy"
+    script = KILL_SCRIPT.format(here=str(HERE), out=str(out), serial=True, sleep=0.3)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    first = subprocess.Popen([sys.executable, "-c", script], cwd=REPO, env=env,
+                             stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        deadline = time.time() + 60
+        while not list((out / "cases").glob("y*.json")) if (out / "cases").exists() else True:
+            assert time.time() < deadline and first.poll() is None
+            time.sleep(0.05)
+        grid = StudyGrid(years=tuple(range(1, 13)), alphas=(0.0,), rhos=(0.15,), seeds=(0,),
+                         options={"sleep": 0.3})  # fmt: skip
+        with pytest.raises(VbiError, match=r"busy is in use by another vbi study \(pid \d+"):
+            run_study(grid, standin_case, out, serial=True, progress=False, report=False)
+    finally:
+        assert first.wait(timeout=120) == 0, first.stderr.read().decode()[-2000:]
+    res = run_study(grid, standin_case, out, serial=True, progress=False, report=False)
+    assert len(res.sweep.reused) == 12 and not res.sweep.computed  # the first did them all
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--years", ""], "--years '': an empty entry"),
+        (["--years", "0"], "year = 0 must be a service year >= 1"),
+        (["--rhos", "1"], "rho = 1.0 must be an occupancy in (0, 1)"),
+        (["--study-seed", str(2**32)], "must be in [0, 2147483647]"),
+        (["--option", "duraton=4"], "--option duraton=4: unknown option; known: duration"),
+        (["--option", "duration=-1"], "--option duration=-1: must be > 0"),
+        (["--option", "one_road=3"], "--option one_road=3: must be every replicate"),
+    ],
+)
+def test_bad_study_input_is_one_line_before_anything_is_written(tmp_path, argv, words):
+    parser = argparse.ArgumentParser()
+    configure_study(parser)
+    args = parser.parse_args(["--out", str(tmp_path / "s"), "--serial", *argv])
+    with pytest.raises(VbiError) as caught:
+        run_command(args)
+    assert words in str(caught.value) and "\n" not in str(caught.value)
+    assert not (tmp_path / "s").exists()

@@ -133,9 +133,10 @@ def test_single_span_ssv_is_the_yang_yau_beam():
 
 @pytest.mark.parametrize(("name", "spans"), [("bridge_5span", FIVE_SPAN_SPANS),
                                              ("bridge_single_25m", (25.0,))])  # fmt: skip
-def test_ssv_structure_annotation_gives_the_spans(name, spans):
+def test_ssv_supports_fit_the_spans_the_systems_give_the_bridge(name, spans):
+    # the spans are the FMU's structure (set by the systems), not an SSV value: a parameter
+    # set carries none, so editing one cannot silently disagree with the bridge that runs
     root = ET.parse(ROOT / "ssp" / "params" / f"{name}.ssv").getroot()
-    (structure,) = root.iter("Structure")
-    assert tuple(float(s) for s in structure.get("spans").split()) == spans
+    assert not list(root.iter("Structure"))
     codes = read_ssv(ROOT / "ssp" / "params" / f"{name}.ssv")["supports"].split(",")
     assert len(codes) == len(spans) + 1
