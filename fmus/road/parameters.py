@@ -84,9 +84,22 @@ def _choice(name: str, value: int, table: dict[int, str], component: str) -> str
     return table[value]
 
 
+def _named(component: str, exc: ValueError) -> ValueError:
+    """The road modules' error (they name the Road FMU) as ``component``'s."""
+    text = str(exc)
+    return ValueError(f"{component}: {text.removeprefix('Road: ')}" if component != "Road" else text)
+
+
 def road_roughness(values: Mapping[str, Any], component: str = "Road") -> Roughness:
     """The roughness of the road of parameter ``values`` (every name of ``ROAD_PARAMETERS``):
     its year's phi(n0) by the deterioration model or as given, capped, and its class."""
+    try:
+        return _road_roughness(values, component)
+    except ValueError as exc:
+        raise _named(component, exc) from None
+
+
+def _road_roughness(values: Mapping[str, Any], component: str) -> Roughness:
     v = {name: values[name] for name, *_ in ROAD_PARAMETERS}
     if v["roughness_mode"] in (3, 4) and not 1 <= v["class_given"] <= 5:
         raise ValueError(f"{component}: class_given = {v['class_given']!r} must be 1..5 (A..E)")

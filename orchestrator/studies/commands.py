@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 from pathlib import Path
 
 from orchestrator.errors import VbiError
 from orchestrator.paths import results_dir
 from orchestrator.ssp import write_ssv
-from orchestrator.studies.grid import PATHS, StudyGrid
+from orchestrator.studies.grid import MAX_SEED, PATHS, StudyGrid
 from orchestrator.sweep import scheduler_address, worker_count
 
 FIGURES = {
@@ -96,7 +97,8 @@ def _run_system(args: argparse.Namespace) -> int:
 
     rho = args.rho if args.rho is not None else SCENARIOS[args.scenario or "median"]
     road = _road(args)
-    step = args.step or (1e-3 if args.path == "coupled" else 5e-3)
+    step = args.step if args.step is not None else (1e-3 if args.path == "coupled" else 5e-3)
+    _check_system_arguments(rho, args.stop, step, road, args.seed, args.tyre_seed)
     counts = [args.slots_heavy, args.slots_light, args.slots_car]
     n_slots = None
     if any(c is not None for c in counts):
@@ -117,19 +119,41 @@ def _run_system(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_system_arguments(rho: float, stop: float, step: float, road: dict, *seeds: int) -> None:
+    """A VbiError naming the first argument of ``vbi system traffic`` the system could not run
+    with (checked here, before a file is written, rather than by ``vbi run`` later)."""
+    from fmus.road.parameters import ROAD_PARAMETERS, road_model
+
+    where = "vbi system traffic"
+    if not (math.isfinite(rho) and 0.0 < rho < 1.0):
+        raise VbiError(f"{where}: --rho {rho!r} must be an occupancy in (0, 1)")
+    for name, value in (("--stop", stop), ("--step", step)):
+        if not (math.isfinite(value) and value > 0):
+            raise VbiError(f"{where}: {name} {value!r} s must be > 0")
+    for name, value in zip(("--seed", "--tyre-seed", "--road-seed"),
+                           (*seeds, road["seed"]), strict=True):  # fmt: skip
+        if not 0 <= value <= MAX_SEED:
+            raise VbiError(f"{where}: {name} {value} must be in [0, {MAX_SEED}] (FMI Integer)")
+    defaults = {name: default for name, default, *_ in ROAD_PARAMETERS}
+    try:
+        road_model({**defaults, **road}, component=f"{where}: road")
+    except ValueError as exc:
+        raise VbiError(str(exc)) from None
+
+
 def write_scenario_ssv(builder: object, path: Path) -> Path:
     """The scenario's parameters (instance.variable) as an SSV: traffic, road, WheelLoads.
 
     The SSD holds the same values inline; this set names them as ``vbi run --set`` takes them.
     """
-    keys = {"traffic": None, "road": None, "wheelloads": ("database", "scale")}
     params = {}
-    for inst, names in keys.items():
+    for inst in ("traffic", "road", "wheelloads"):
         comp = builder.components.get(inst)
         if comp is None:
             continue
         for key, value in comp.parameters.items():
-            if names is None or key in names:
+            # the WheelLoads' own: its road and the trucks' seed (not the vehicle data sets)
+            if inst != "wheelloads" or key == "seed" or key.startswith("road."):
                 params[f"{inst}.{key}"] = value
     write_ssv(params, path, name=path.stem)
     return path
