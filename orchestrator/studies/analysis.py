@@ -76,7 +76,8 @@ def table5_file(
     """Table 5 as written to ``tables/table5.csv``: per year, our μ_t for each α (columns
     ``alpha=a``) and their mean, the paper's beside them, the 95 % CI of each μ_t over the
     seeds (``alpha=a ci_low``/``ci_high``: the IM's CI divided by IM0) with the number of
-    seeds, the road class of the year for each α, our fit and its residual, and ``valid``."""
+    seeds, the road class of the year for each α and whether its roughness is capped at the
+    top of class E (the road model's cap), our fit and its residual, and ``valid``."""
     t5 = table5.copy()
     paper = impact.PAPER_TABLE5
     for key in (0.0, 0.03, 0.05, "mean"):
@@ -93,9 +94,12 @@ def table5_file(
         t5[f"{col} ci_low"] = cell["IM_ci_low"].reindex(t5.index) / im0
         t5[f"{col} ci_high"] = cell["IM_ci_high"].reindex(t5.index) / im0
         t5[f"{col} n_seeds"] = cell["n_seeds"].reindex(t5.index)
+        here = cases[np.isclose(cases["alpha"], alpha)].groupby("year")
         if "road.class" in cases:
-            by_year = cases[np.isclose(cases["alpha"], alpha)].groupby("year")["road.class"]
-            t5[f"{col} road class"] = by_year.first().reindex(t5.index)
+            t5[f"{col} road class"] = here["road.class"].first().reindex(t5.index)
+        if {"road.phi_n0", "road.phi_n0_model"} <= set(cases):
+            capped = here.apply(lambda g: bool((g["road.phi_n0_model"] > g["road.phi_n0"]).any()))
+            t5[f"{col} road capped"] = capped.reindex(t5.index)
     valid = ~t5.index.isin(list(table5.attrs.get("invalid_years", {})))
     t5["fit"] = fit(t5.index.to_numpy(float)) if fit is not None else math.nan
     t5["residual"] = t5["mean"] - t5["fit"]

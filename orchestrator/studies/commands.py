@@ -172,7 +172,7 @@ def configure_study(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="the README's quick study: years 1,4,7,10, alpha 0, rho 0.15, 2 seeds",
+        help="the main job, the paper's table 5: years 1-20, alpha 0,3%%,5%%, rho 0.15, 3 seeds",
     )
     p.add_argument(
         "--years",

@@ -379,6 +379,11 @@ def _class_html(t5: pd.DataFrame) -> str:
     items = []
     for col, changes in class_changes(t5).items():
         steps = ", ".join(f"{_ROAD_CLASS.get(c, c)} from year {y}" for y, c in changes)
+        capped = t5.get(f"{col} road capped")
+        if capped is not None and capped.fillna(False).astype(bool).any():
+            first = int(capped[capped.fillna(False).astype(bool)].index.min())
+            steps += (f"; from year {first} eq. 24 exceeds the top of class E and the road is "
+                      "capped there (the same road every later year)")  # fmt: skip
         items.append(f"<li>{_e(col.replace('alpha=', 'α = '))}: {_e(steps)}</li>")
     return f"<p>Road class by year:</p><ul>{''.join(items)}</ul>" if items else ""
 
