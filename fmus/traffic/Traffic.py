@@ -6,7 +6,8 @@ docs/traffic.md lists every variable with its unit and meaning.
 
 The model writes the slot outputs straight into the slot variables' arrays (``use_outputs``),
 with its compiled step (fmus/traffic/traffic_kernel.c) where it loads: a communication step is
-one C call, and the statistics are copied only when the automaton has moved on.
+one C call, and the statistics are copied only when the automaton has moved on. The automaton's
+warm-up and steps run compiled too (fmus/traffic/ca_kernel.c) where that kernel loads.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
+from fmus.traffic import ca
 from fmus.traffic.model import TrafficConfig, TrafficModel
 
 DEFAULT_SLOTS = {"n_slots_heavy": 14, "n_slots_light": 20, "n_slots_car": 30}
@@ -117,6 +119,8 @@ class Traffic(VbiSlave):
         self._adopt(TrafficModel(self._config(), self.n_slots))
         if self.model.kernel is None:
             self.log(f"Traffic: the numpy step runs: {self.model.kernel_reason}", Fmi2Status.ok)
+        if self.model.cfg.scenario == "ca" and ca.kernel_reason():
+            self.log(f"Traffic: the numpy automaton runs: {ca.kernel_reason()}", Fmi2Status.ok)
 
     def _adopt(self, model: TrafficModel) -> None:
         """Make ``model`` this FMU's: it writes the slot outputs into the slot variables."""

@@ -31,8 +31,16 @@ With ``lambda2 = 0`` rule 3 is skipped (and draws nothing), so the automaton *is
 Random numbers: one ``numpy.random.Generator``; per step, in this order and only when the rule
 is active: ``rng.random(n)`` for lane changes, ``rng.random(n)`` for rule 3, ``rng.random(n)``
 for rule 4 (vehicle i takes element i, vehicles in the order of the state arrays), then the
-arrivals of an open road. Vehicles keep their order in the arrays (ascending id), so a run is
-fixed by its seed.
+arrivals of an open road (``rng.random(n_lanes)``, then ``rng.choice(3, p=mix)`` for the type
+of each lane's next waiting vehicle whose type is not yet drawn, in lane order). Vehicles keep
+their order in the arrays (ascending id), so a run is fixed by its seed.
+
+``numpy_step`` is the definition of a step. ``step`` and ``run`` (many steps) use the compiled
+step of ``ca_kernel.c`` when it loads (``ca_kernel.py``; fmus/common/kernel.py says where the
+library comes from) and ``numpy_step`` otherwise: the same states, bit for bit, and the same
+draws from the same Generator, so a seed gives the same traffic either way. The compiled path
+draws each step's doubles in one ``rng.random`` call (on a ring, those of many steps at once):
+a Generator fills ``random(a + b)`` with the doubles of ``random(a)`` then ``random(b)``.
 """
 
 from __future__ import annotations
@@ -40,6 +48,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from fmus.traffic import ca_kernel
 
 COMPONENT = "Traffic"
 #: gap used where there is no vehicle ahead (open road, empty lane): larger than any speed
@@ -398,8 +408,75 @@ def overlaps(state: CAState, params: CAParams) -> bool:
 
 
 # -------------------------------------------------------------------------------- one step
-def step(state: CAState, params: CAParams, rng: np.random.Generator) -> CAState:
-    """Advance the automaton by one step (in place); return the state."""
+#: doubles drawn per call of rng.random on a ring (the draws of many steps at once), 512 kB
+_DRAW_BLOCK = 1 << 16
+
+
+def step(
+    state: CAState, params: CAParams, rng: np.random.Generator, compiled: bool = True
+) -> CAState:
+    """Advance the automaton by one step (in place); return the state.
+
+    ``compiled`` False, or without the compiled kernel: ``numpy_step``; else the same step
+    compiled (the same state and the same draws from ``rng``).
+    """
+    return run(state, params, rng, 1, compiled)
+
+
+def run(
+    state: CAState, params: CAParams, rng: np.random.Generator, steps: int, compiled: bool = True
+) -> CAState:
+    """Advance the automaton by ``steps`` steps (in place); return the state.
+
+    The same as ``steps`` calls of ``step``: the same states and the same draws from ``rng``,
+    also when the compiled kernel runs them (``compiled`` False or without it, ``numpy_step``
+    runs). Many steps in one call spare the per-call cost of a warm-up.
+    """
+    if steps < 0:
+        raise ValueError(f"{COMPONENT}: steps = {steps} must be >= 0")
+    kernel = ca_kernel.load() if compiled else None
+    if kernel is None or not kernel.available:
+        for _ in range(steps):
+            numpy_step(state, params, rng)
+        return state
+    if steps == 0:
+        return state
+    automaton = ca_kernel.Automaton(kernel, state, params)
+    # the rules that draw n doubles each, as numpy_step decides it
+    rules = int(params.n_lanes == 2 and params.lane_change)
+    rules += int(params.kappa > 0.0) + int(params.p_slow > 0.0)
+    if params.boundary == "ring":
+        per_step = rules * state.n  # a ring keeps its vehicles
+        block = max(1, _DRAW_BLOCK // max(per_step, 1))
+        done = 0
+        while done < steps:
+            k = min(block, steps - done)
+            automaton.run(rng.random(k * per_step), k)
+            done += k
+    else:
+        mix = np.asarray(params.mix)
+        for _ in range(steps):
+            automaton.reserve(params.n_lanes)
+            first = rules * automaton.n  # the arrivals' draws follow the rules'
+            u = rng.random(first + params.n_lanes)
+            # _exit_and_arrive draws the type of a lane's next vehicle when one waits there
+            # after this step's arrivals and its type is not drawn yet, lane by lane
+            for lane in range(params.n_lanes):
+                waiting, vtype = automaton.queue(lane)
+                if vtype == 0 and (waiting > 0 or u[first + lane] < params.arrival_prob):
+                    automaton.set_queue_type(lane, int(rng.choice(3, p=mix)) + 1)
+            automaton.run(u, 1)
+    automaton.store(state)
+    return state
+
+
+def kernel_reason() -> str:
+    """Why the compiled step does not run ("" when it does)."""
+    return ca_kernel.load().reason
+
+
+def numpy_step(state: CAState, params: CAParams, rng: np.random.Generator) -> CAState:
+    """Advance the automaton by one step (in place), in numpy: the definition; return it."""
     n = state.n
     if n:
         if params.n_lanes == 2 and params.lane_change:

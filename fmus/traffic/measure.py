@@ -43,8 +43,7 @@ def fundamental_diagram(
         )
         rng = np.random.default_rng(seed)
         state = ca.init_ring(params, float(rho), rng)
-        for _ in range(warmup):
-            ca.step(state, params, rng)
+        ca.run(state, params, rng, warmup)
         moved = 0
         for _ in range(steps):
             ca.step(state, params, rng)
@@ -73,8 +72,7 @@ def bridge_speed_statistics(
     params = cfg.ca_params()
     rng = np.random.default_rng(cfg.seed)
     state = ca.init_ring(params, cfg.occupancy, rng)
-    for _ in range(cfg.warmup_steps):
-        ca.step(state, params, rng)
+    ca.run(state, params, rng, cfg.warmup_steps)
     total = total2 = 0.0
     count = 0
     for _ in range(steps):
@@ -94,8 +92,7 @@ def space_time(cfg: TrafficConfig, steps: int) -> list[dict[str, np.ndarray]]:
     params = cfg.ca_params()
     rng = np.random.default_rng(cfg.seed)
     state = ca.init_ring(params, cfg.occupancy, rng)
-    for _ in range(cfg.warmup_steps):
-        ca.step(state, params, rng)
+    ca.run(state, params, rng, cfg.warmup_steps)
     frames = []
     for _ in range(steps):
         ca.step(state, params, rng)

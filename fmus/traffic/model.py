@@ -18,7 +18,8 @@ each wrap begins a new lap.
 Per communication step only the current interval is evaluated and the slots updated:
 ``TrafficModel.advance`` runs that in one call of the compiled kernel (``kernel.py``,
 ``traffic_kernel.c``) when it is available; its numpy code is the definition and runs otherwise.
-The automaton and everything else done once per CA step stay numpy.
+The automaton steps compiled too (``ca.run``, ``ca_kernel.c``); the smoothing and everything
+else done once per CA step stay numpy.
 """
 
 from __future__ import annotations
@@ -204,10 +205,15 @@ _WARM_KEEP = 8
 
 
 class CASource:
-    """Snapshots of the automaton, one per step, after the warm-up."""
+    """Snapshots of the automaton, one per step, after the warm-up.
 
-    def __init__(self, cfg: TrafficConfig) -> None:
+    ``compiled``: step the automaton with its compiled kernel when it loads (``ca.run``; the
+    same states as the numpy step, which runs otherwise).
+    """
+
+    def __init__(self, cfg: TrafficConfig, compiled: bool = True) -> None:
         self.cfg = cfg
+        self.compiled = compiled
         self.params = cfg.ca_params()
         self.rng = np.random.default_rng(cfg.seed)
         key = repr((self.params, cfg.occupancy, cfg.seed, cfg.warmup_steps))
@@ -217,8 +223,7 @@ class CASource:
             self.rng.bit_generator.state = stream
         else:
             self.state = ca.init_ring(self.params, cfg.occupancy, self.rng)
-            for _ in range(cfg.warmup_steps):
-                ca.step(self.state, self.params, self.rng)
+            ca.run(self.state, self.params, self.rng, cfg.warmup_steps, compiled)
             if len(_WARM) >= _WARM_KEEP:
                 _WARM.pop(next(iter(_WARM)))
             _WARM[key] = (copy.deepcopy(self.state), self.rng.bit_generator.state)
@@ -236,7 +241,7 @@ class CASource:
         )
 
     def next(self) -> Snapshot:
-        ca.step(self.state, self.params, self.rng)
+        ca.step(self.state, self.params, self.rng, self.compiled)
         return self.current()
 
 
@@ -334,7 +339,8 @@ class TrafficModel:
     assign : bool
         Assign the slots at t = 0 (False: the vehicles only, for ``goto``).
     compiled : bool
-        Step ``advance`` with the compiled kernel when it is available (else the numpy code).
+        Run the automaton and step ``advance`` with their compiled kernels when they are
+        available (else the numpy code; the same numbers either way).
 
     After ``advance(t)`` the slot outputs are in ``active``, ``slot_type``, ``lane`` (1-based),
     ``y``, ``x`` (m) and ``v`` (m/s); an inactive slot is parked at x = zone_start, v = 0, lane 1.
@@ -351,7 +357,7 @@ class TrafficModel:
         self.cfg = cfg
         self.kernel: TrafficKernel | None = None  # set once the slots and outputs exist
         self.dt = cfg.ca_dt
-        self.source = CASource(cfg) if cfg.scenario == "ca" else ConvoySource(cfg)
+        self.source = CASource(cfg, compiled) if cfg.scenario == "ca" else ConvoySource(cfg)
         self.wrap = self.source.wrap
         self.x_offset = self.source.x_offset
         first = self.source.current()
@@ -485,6 +491,28 @@ class TrafficModel:
             "type": self.iv_type,
         }
 
+    def positions_at(self, times: list[float]) -> np.ndarray:
+        """Global x (m, shape (vehicles, times)) of the current interval's vehicles at ``times``
+        (s, in [t_K, t_K+1]; the model does not move): ``vehicles_at(t)["x"]`` to the bit.
+
+        The basis integrals of ``evaluate`` are computed per time in scalar arithmetic, as
+        ``evaluate`` computes them for one tau (Python and numpy scalars both take x ** 3 from
+        the C library's pow); the per-vehicle sums are the same elementwise operations in the
+        same order, broadcast over the times.
+        """
+        dt = self.dt
+        basis = np.empty((3, len(times)))
+        for j, t in enumerate(times):
+            tau = min(max((t - self.K * dt) / dt, 0.0), 1.0)  # evaluate's clip
+            s = 1.0 - tau
+            i_p = tau**3 / 6.0
+            i_m = (1.0 - s**3) / 6.0
+            basis[:, j] = i_m, tau - i_p - i_m, i_p
+        I_m, I_0, I_p = basis[0:1], basis[1:2], basis[2:3]
+        Vm, V0, Vp = self.iv_V[:, 0:1], self.iv_V[:, 1:2], self.iv_V[:, 2:3]
+        X = self.iv_p[:, None] + dt * ((V0 - Vm) / 6.0 + Vm * I_m + V0 * I_0 + Vp * I_p)
+        return global_x(X, self.wrap, self.x_offset)
+
     def goto(self, t: float) -> dict[str, np.ndarray]:
         """Move the model to time t (s); return the vehicles there, with an ``in_zone`` mask."""
         if t < self.t - 1e-9:
@@ -549,14 +577,29 @@ def slot_demand(cfg: TrafficConfig, duration: float, step: float = 1.0) -> tuple
     """Most vehicles of each type in the zone at once over ``duration`` s (sampled every step).
 
     Use it to size ``n_slots_heavy``, ``n_slots_light`` and ``n_slots_car`` before a build.
+    The samples are ``TrafficModel.goto``'s at t = 0, step, 2 step, ... (the times accumulated
+    as a loop adds them), their positions goto's to the bit; the samples of one CA interval
+    are evaluated together (``positions_at``).
     """
     model = TrafficModel(cfg, (0, 0, 0), assign=False)
-    most = np.zeros(3, dtype=np.int64)
+    times = []
     t = 0.0
     while t <= duration + 1e-9:
-        veh = model.goto(t)
-        in_zone = veh["in_zone"]
-        for k in (1, 2, 3):
-            most[k - 1] = max(most[k - 1], int(np.sum(in_zone & (veh["type"] == k))))
+        times.append(t)
         t += step
+    most = np.zeros(3, dtype=np.int64)
+    i = 0
+    while i < len(times):
+        model.goto(times[i])  # the interval of sample i, as goto finds it
+        end = (model.K + 1) * model.dt * (1.0 + 1e-12) + 1e-12
+        j = i + 1
+        while j < len(times) and not times[j] > end:
+            j += 1  # the samples goto would evaluate in the same interval
+        x = model.positions_at(times[i:j])
+        model.t = times[j - 1]
+        in_zone = (x >= cfg.zone_start) & (x <= cfg.zone_end)
+        for k in (1, 2, 3):
+            count = (in_zone & (model.iv_type == k)[:, None]).sum(axis=0)
+            most[k - 1] = max(most[k - 1], int(count.max()))
+        i = j
     return int(most[0]), int(most[1]), int(most[2])

@@ -71,6 +71,67 @@ def test_running_out_of_slots_says_how_many_are_needed():
     TrafficModel(cfg, (50, 50, need[2]))  # exactly enough at t = 0
 
 
+def goto_demand(cfg, duration, step):
+    """slot_demand written as ``goto`` at every sample, one sample after the other."""
+    model = TrafficModel(cfg, (0, 0, 0), assign=False)
+    most = np.zeros(3, dtype=np.int64)
+    t = 0.0
+    while t <= duration + 1e-9:
+        veh = model.goto(t)
+        for k in (1, 2, 3):
+            most[k - 1] = max(most[k - 1], int(np.sum(veh["in_zone"] & (veh["type"] == k))))
+        t += step
+    return tuple(int(m) for m in most)
+
+
+@pytest.mark.parametrize(
+    "change, duration, step",
+    [
+        ({"occupancy": 0.15, "zone_start": -150.0, "zone_end": 360.0}, 40.0, 0.01),
+        ({"occupancy": 0.3, "seed": 4, "zone_start": -1005.0, "zone_end": 1355.0}, 30.0, 0.37),
+        ({"boundary": "open", "arrival_rate": 0.5, "zone_start": -400.0, "zone_end": 20.0},
+         60.0, 0.013),
+        ({"occupancy": 0.07, "ca_dt": 0.5}, 12.0, 0.5),  # samples on the nodes
+    ],
+)  # fmt: skip
+def test_slot_demand_is_goto_at_every_sample(change, duration, step):
+    cfg = replace(FAST, **change)
+    assert slot_demand(cfg, duration, step) == goto_demand(cfg, duration, step)
+
+
+def test_positions_of_an_interval_are_goto_s_to_the_bit():
+    model = TrafficModel(replace(FAST, occupancy=0.3, seed=8), (0, 0, 0), assign=False)
+    other = TrafficModel(replace(FAST, occupancy=0.3, seed=8), (0, 0, 0), assign=False)
+    times = [k * 0.01 for k in range(1500)]
+    for t in times:
+        x = model.goto(t)["x"]
+        other.goto(t)
+        np.testing.assert_array_equal(other.positions_at([t])[:, 0], x, err_msg=f"t = {t}")
+    # several times of one interval at once: the columns are the single times'
+    group = [other.K * other.dt + f for f in (0.0, 0.13, 0.5, 0.999, 1.0)]
+    together = other.positions_at(group)
+    for j, t in enumerate(group):
+        np.testing.assert_array_equal(together[:, j], other.positions_at([t])[:, 0])
+
+
+def test_a_reused_warm_up_runs_no_automaton_step(monkeypatch):
+    from fmus.traffic import model as traffic_model
+
+    cfg = replace(FAST, seed=12)
+    monkeypatch.setattr(traffic_model, "_WARM", {})
+    TrafficModel(cfg, (20, 20, 20))
+    steps = []
+    run = traffic_model.ca.run
+
+    def counted(state, params, rng, n, *args):  # ca.step is ca.run of one step
+        steps.append(n)
+        return run(state, params, rng, n, *args)
+
+    monkeypatch.setattr(traffic_model.ca, "run", counted)
+    TrafficModel(cfg, (20, 20, 20))
+    assert steps == [1, 1, 1]  # the model's first nodes, no warm-up
+
+
 # ------------------------------------------------------------------ smooth outputs, CA
 
 
