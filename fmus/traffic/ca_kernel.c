@@ -14,7 +14,7 @@
  *
  * Everything is owned by Python (numpy arrays); ca_t only points at it. The state arrays have
  * room for cap vehicles (an open road appends up to n_lanes per step); the scratch holds
- * CA_SCRATCH(cap) int64. Units: cells and steps.
+ * CA_SCRATCH(cap, n_cells) int64. Units: cells and steps.
  */
 #include <math.h>
 #include <stddef.h>
@@ -36,13 +36,14 @@ typedef struct {
     int64_t *pos, *vel, *lane, *vtype, *length, *vmax, *vid, *start, *odo;
     int64_t step, next_vid, n_lane_changes;
     int64_t queue[2], queue_type[2];
-    /* scratch of CA_SCRATCH(cap) int64 */
+    /* scratch of CA_SCRATCH(cap, n_cells) int64 */
     int64_t *scratch;
 } ca_t;
 
 /* order, merge buffer, lane lists, leader, gap, work: cap each; the lane views' fronts and
- * lengths: 3 cap + 4 each (both lanes unrolled, with sentinels) */
-#define CA_SCRATCH(cap) (12 * (cap) + 8)
+ * lengths: 3 cap + 4 each (both lanes unrolled, with sentinels); the counting sort's counts:
+ * n_cells + 1 */
+#define CA_SCRATCH(cap, n_cells) (12 * (cap) + 8 + (n_cells) + 1)
 
 /* error codes of ca_run */
 #define CA_NO_ROOM (-1)   /* an open road's step needs n + n_lanes <= cap */
@@ -58,13 +59,30 @@ static int64_t floor_mod(int64_t a, int64_t b)
     return (r != 0 && ((r < 0) != (b < 0))) ? r + b : r;
 }
 
+/* floor_mod(a, b) for b > 0, without a division where a is within one period of 0..b-1 */
+static int64_t wrap(int64_t a, int64_t b)
+{
+    if (a >= 0) return a < b ? a : (a < 2 * b ? a - b : floor_mod(a, b));
+    return a >= -b ? a + b : floor_mod(a, b);
+}
+
 static int64_t min64(int64_t a, int64_t b) { return a < b ? a : b; }
 static int64_t max64(int64_t a, int64_t b) { return a > b ? a : b; }
 
-/* order[0..n-1] = the vehicles by position, ties in array order (numpy's stable sorts):
- * bottom-up merge sort of the indices, tmp of n */
-static void sort_by_position(const int64_t *pos, int64_t n, int64_t *order, int64_t *tmp)
+/* order[0..n-1] = the vehicles by position, ties in array order (numpy's stable sorts).
+ * Positions lie in 0 .. n_cells - 1 (ca_step checks it): a counting sort where the road is
+ * not much longer than the vehicles are many (count: n_cells + 1), else a bottom-up merge
+ * sort of the indices (tmp: n). Both are stable, so they give the same order. */
+static void sort_by_position(const int64_t *pos, int64_t n, int64_t n_cells, int64_t *order,
+                             int64_t *tmp, int64_t *count)
 {
+    if (n_cells <= 16 * n + 64) {
+        for (int64_t c = 0; c <= n_cells; c++) count[c] = 0;
+        for (int64_t i = 0; i < n; i++) count[pos[i] + 1]++;
+        for (int64_t c = 0; c < n_cells; c++) count[c + 1] += count[c];
+        for (int64_t i = 0; i < n; i++) order[count[pos[i]]++] = i;
+        return;
+    }
     for (int64_t i = 0; i < n; i++) order[i] = i;
     int64_t *a = order, *b = tmp;
     for (int64_t width = 1; width < n; width *= 2) {
@@ -108,7 +126,7 @@ static void link_lanes(const ca_t *s, const int64_t *order, int64_t *lists, int6
                 gap[i] = NO_LEADER_GAP;
             } else {
                 int64_t raw = s->pos[j] - s->length[j] - s->pos[i];
-                gap[i] = s->ring ? floor_mod(raw, s->n_cells) : raw;
+                gap[i] = s->ring ? wrap(raw, s->n_cells) : raw;
             }
         }
     }
@@ -135,15 +153,17 @@ static int64_t lane_view(const ca_t *s, const int64_t *list, int64_t m, int64_t 
     return k;
 }
 
-/* first j with f[j] >= key (numpy searchsorted "left") */
+/* first j with f[j] >= key in f[0..n-1], n >= 1, ascending (numpy searchsorted "left"), or
+ * n if none; without branches on the data (a conditional move), as the keys are random */
 static int64_t lower_bound(const int64_t *f, int64_t n, int64_t key)
 {
-    int64_t lo = 0, hi = n;
-    while (lo < hi) {
-        int64_t mid = lo + (hi - lo) / 2;
-        if (f[mid] < key) lo = mid + 1; else hi = mid;
+    const int64_t *base = f;
+    while (n > 1) {
+        int64_t half = n / 2;
+        base = base[half] < key ? base + half : base;
+        n -= half;
     }
-    return lo;
+    return (base - f) + (*base < key);
 }
 
 /* Rule 0 (ca._change_lanes): every vehicle decides from the state at the start of the step,
@@ -157,21 +177,30 @@ static void change_lanes(ca_t *s, const double *u, const int64_t *order, int64_t
     /* the views of both lanes, lane 0's first */
     int64_t size0 = lane_view(s, lists, first[1], f, ln);
     int64_t size1 = lane_view(s, lists + first[1], n - first[1], f + size0, ln + size0);
-    for (int64_t i = 0; i < n; i++) {
-        /* ca.side_gaps: the other lane's first vehicle whose front is at or beyond my rear is
-         * the only one that can overlap my cells */
-        int64_t other = 1 - s->lane[i];
-        const int64_t *fo = other == 0 ? f : f + size0, *lo = other == 0 ? ln : ln + size0;
-        int64_t size = other == 0 ? size0 : size1;
-        int64_t p = s->pos[i], rear = p - s->length[i] + 1;
-        int64_t j = lower_bound(fo, size, rear);
-        int free = fo[j] - lo[j] + 1 > p;
-        int64_t ahead = min64(fo[j] - lo[j] - p, NO_LEADER_GAP);
-        int64_t back = min64(rear - 1 - fo[j - 1], NO_LEADER_GAP);
-        int64_t look = s->vel[i] + 1;
-        int want = gap[i] < look && ahead > look;
-        int safe = free && back >= s->safe_back_gap;
-        move[i] = want && safe && u[i] < s->p_change;
+    for (int64_t l = 0; l < 2; l++) {
+        /* ca.side_gaps, lane l's vehicles by position: the other lane's first vehicle whose
+         * front is at or beyond my rear is the only one that can overlap my cells. The rears
+         * of a lane's vehicles ascend (they do not overlap), so that vehicle is found by
+         * walking on from the last one's; a binary search where they do not. */
+        const int64_t *fo = l == 1 ? f : f + size0, *lo = l == 1 ? ln : ln + size0;
+        int64_t size = l == 1 ? size0 : size1, j = 0, last = -NO_LEADER_GAP;
+        for (int64_t k = first[l]; k < first[l + 1]; k++) {
+            int64_t i = lists[k];
+            int64_t p = s->pos[i], rear = p - s->length[i] + 1;
+            if (rear < last) {
+                j = lower_bound(fo, size, rear);
+            } else {
+                while (fo[j] < rear) j++; /* stops at the sentinel +NO_LEADER_GAP */
+            }
+            last = rear;
+            int free = fo[j] - lo[j] + 1 > p;
+            int64_t ahead = min64(fo[j] - lo[j] - p, NO_LEADER_GAP);
+            int64_t back = min64(rear - 1 - fo[j - 1], NO_LEADER_GAP);
+            int64_t look = s->vel[i] + 1;
+            int want = gap[i] < look && ahead > look;
+            int safe = free && back >= s->safe_back_gap;
+            move[i] = want && safe && u[i] < s->p_change;
+        }
     }
     int64_t moved = 0;
     for (int64_t i = 0; i < n; i++) {
@@ -284,9 +313,9 @@ static int64_t ca_step(ca_t *s, const double *u)
     }
     int64_t *order = s->scratch, *tmp = order + cap, *lists = tmp + cap;
     int64_t *leader = lists + cap, *gap = leader + cap, *work = gap + cap;
-    int64_t *f = work + cap, *ln = f + 3 * cap + 4;
+    int64_t *f = work + cap, *ln = f + 3 * cap + 4, *count = ln + 3 * cap + 4;
     if (n > 0) {
-        sort_by_position(s->pos, n, order, tmp); /* positions stay until the move */
+        sort_by_position(s->pos, n, s->n_cells, order, tmp, count); /* until the move */
         if (s->lane_change) {
             change_lanes(s, u, order, lists, leader, gap, work, f, ln);
             u += n;
@@ -304,7 +333,7 @@ static int64_t ca_step(ca_t *s, const double *u)
         for (int64_t i = 0; i < n; i++) {
             s->pos[i] += s->vel[i];
             s->odo[i] += s->vel[i];
-            if (s->ring) s->pos[i] = floor_mod(s->pos[i], s->n_cells);
+            if (s->ring) s->pos[i] = wrap(s->pos[i], s->n_cells);
         }
     }
     if (!s->ring) {

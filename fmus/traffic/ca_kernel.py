@@ -50,9 +50,10 @@ class _CA(ctypes.Structure):
     ]
 
 
-def scratch_size(cap: int) -> int:
-    """int64 of scratch the kernel needs for ``cap`` vehicles (CA_SCRATCH in ca_kernel.c)."""
-    return 12 * cap + 8
+def scratch_size(cap: int, n_cells: int) -> int:
+    """int64 of scratch the kernel needs for ``cap`` vehicles on ``n_cells`` cells per lane
+    (CA_SCRATCH in ca_kernel.c)."""
+    return 12 * cap + 8 + n_cells + 1
 
 
 class CAKernel:
@@ -117,7 +118,8 @@ class Automaton:
     def _allocate(self, cap: int) -> None:
         """A block with room for ``cap`` vehicles; the struct points at it."""
         cap = max(cap, 1)
-        block = np.empty(len(FIELDS) * cap + scratch_size(cap), dtype=np.int64)
+        size = len(FIELDS) * cap + scratch_size(cap, self.struct.n_cells)
+        block = np.empty(size, dtype=np.int64)
         self.block, self.cap = block, cap
         self.rows = [block[k * cap : (k + 1) * cap] for k in range(len(FIELDS))]
         s, base = self.struct, block.ctypes.data

@@ -49,6 +49,8 @@ CASES = {
         ca.CAParams(occupancy_definition="vehicles", vmax=(3, 4, 6), lengths=(4, 2, 1)),
         0.12,
     ),
+    # few vehicles on a long road: the kernel's other sort
+    "long sparse ring": (ca.CAParams(n_cells=3000, vmax=(3, 4, 5)), 0.03),
     "absurd kappa": (ca.CAParams(lambda1=1e-300), 0.30),
 }
 
@@ -136,6 +138,19 @@ def test_a_given_state_steps_as_numpy_steps_it():
     fast = ref.copy()
     r_ref, r_fast = np.random.default_rng(9), np.random.default_rng(9)
     for _ in range(500):
+        ca.numpy_step(ref, params, r_ref)
+        ca.step(fast, params, r_fast)
+        assert_same(ref, fast, r_ref, r_fast)
+
+
+def test_overlapping_vehicles_step_as_numpy_steps_them():
+    # not a state the automaton makes (make_state refuses it): the kernel still repeats numpy
+    params = ca.CAParams(n_cells=30, lengths=(3, 2, 1))
+    good = ca.make_state(params, [4, 12, 20, 2, 9], [0, 0, 0, 1, 1], [3, 1, 2, 1, 3])
+    good.pos[:] = [4, 5, 20, 2, 3]  # lane 0: a heavy truck over a car's cell
+    ref, fast = good.copy(), good.copy()
+    r_ref, r_fast = np.random.default_rng(4), np.random.default_rng(4)
+    for _ in range(40):
         ca.numpy_step(ref, params, r_ref)
         ca.step(fast, params, r_fast)
         assert_same(ref, fast, r_ref, r_fast)
