@@ -1,13 +1,16 @@
 """Speed of the traffic component: CA steps per second and the cost of one FMU step.
 
 1. The automaton alone on the paper's road (1005 + 350 + 1005 m, 315 cells, two lanes) at
-   rho = 0.30 with the default rules (lane changes, next-nearest braking).
+   rho = 0.30 with the default rules (lane changes, next-nearest braking): one ``ca.step`` per
+   call and many steps in one ``ca.run`` (compiled), and the numpy reference.
 2. The physics model (smoothing + 100 slots) per communication step of 1 ms.
 3. The built Traffic FMU with 100 slots (20 heavy, 30 light, 50 car) through fmpy: one
    ``doStep`` of 1 ms alone, and with the reads a master makes each step (x, v, y, active of
    every slot).
 
-Prints a table and writes benchmarks/results/traffic.txt. It asserts nothing.
+Times are CPU time of this process (``time.process_time``: the machine is shared; the FMU runs
+in it through fmpy). Prints a table and writes benchmarks/results/traffic.txt. It asserts
+nothing.
 
     .venv/bin/python benchmarks/bench_traffic.py [--steps 5000]
 """
@@ -37,26 +40,29 @@ OUT = REPO / "benchmarks" / "results" / "traffic.txt"
 SLOTS = {"n_slots_heavy": 20, "n_slots_light": 30, "n_slots_car": 50}
 
 
-def bench_ca(steps: int) -> tuple[float, int]:
+def bench_ca(steps: int, compiled: bool) -> tuple[float, float, int]:
+    """(ca.step calls per second, steps per second within one ca.run, vehicles)."""
     cfg = TrafficConfig(occupancy=0.30)
     params = cfg.ca_params()
     rng = np.random.default_rng(1)
     state = ca.init_ring(params, cfg.occupancy, rng)
-    for _ in range(500):
-        ca.step(state, params, rng)
-    t0 = time.perf_counter()
+    ca.run(state, params, rng, 500, compiled)
+    t0 = time.process_time()
     for _ in range(steps):
-        ca.step(state, params, rng)
-    return steps / (time.perf_counter() - t0), state.n
+        ca.step(state, params, rng, compiled)
+    single = steps / (time.process_time() - t0)
+    t0 = time.process_time()
+    ca.run(state, params, rng, steps, compiled)
+    return single, steps / (time.process_time() - t0), state.n
 
 
 def bench_model(steps: int, dt: float = 1e-3) -> float:
     cfg = TrafficConfig(occupancy=0.30, warmup_factor=1.0, zone_start=-500.0, zone_end=850.0)
     model = TrafficModel(cfg, tuple(SLOTS.values()))
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for k in range(1, steps + 1):
         model.advance(k * dt)
-    return (time.perf_counter() - t0) / steps
+    return (time.process_time() - t0) / steps
 
 
 def bench_fmu(steps: int, dt: float = 1e-3) -> tuple[float, float, float]:
@@ -76,25 +82,25 @@ def bench_fmu(steps: int, dt: float = 1e-3) -> tuple[float, float, float]:
         # a 1350 m zone keeps most of the 100 slots busy (at most 19/28/47 in 600 s)
         slave.setReal([vr["occupancy"], vr["warmup_factor"]], [0.30, 1.0])
         slave.setReal([vr["zone_start"], vr["zone_end"]], [-500.0, 850.0])
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         slave.exitInitializationMode()
-        t_init = time.perf_counter() - t0
+        t_init = time.process_time() - t0
         n = sum(SLOTS.values())
         reals = [vr[f"slot[{k}].{f}"] for f in ("x", "v", "y") for k in range(1, n + 1)]
         bools = [vr[f"slot[{k}].active"] for k in range(1, n + 1)]
         t = 0.0
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(steps):
             slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
             t += dt
-        step_only = (time.perf_counter() - t0) / steps
-        t0 = time.perf_counter()
+        step_only = (time.process_time() - t0) / steps
+        t0 = time.process_time()
         for _ in range(steps):
             slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
             slave.getReal(reals)
             slave.getBoolean(bools)
             t += dt
-        with_io = (time.perf_counter() - t0) / steps
+        with_io = (time.process_time() - t0) / steps
         slave.terminate()
         slave.freeInstance()
     return step_only, with_io, t_init
@@ -104,15 +110,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5000)
     args = ap.parse_args()
-    ca_rate, n_veh = bench_ca(args.steps)
+    ca_rate, run_rate, n_veh = bench_ca(args.steps, compiled=True)
+    numpy_rate, _, _ = bench_ca(args.steps, compiled=False)
     model_step = bench_model(args.steps)
     fmu_step, fmu_io, t_init = bench_fmu(args.steps)
     lines = [
         "Traffic component benchmark",
-        f"machine: {platform.machine()}, python {platform.python_version()}",
+        f"machine: {platform.machine()}, python {platform.python_version()}; CPU time",
         "",
         f"CA, 2 lanes x 315 cells (2362.5 m), rho = 0.30 ({n_veh} vehicles):",
-        f"  {ca_rate:10.0f} CA steps per second ({1e6 / ca_rate:.1f} us per step)",
+        f"  {ca_rate:10.0f} CA steps per second ({1e6 / ca_rate:.1f} us per ca.step call)",
+        f"  {run_rate:10.0f} CA steps per second within one ca.run ({1e6 / run_rate:.1f} us)",
+        f"  {numpy_rate:10.0f} CA steps per second, numpy reference ({1e6 / numpy_rate:.1f} us)",
         "",
         "one communication step of 1 ms, 100 slots (20/30/50), zone -500 .. 850 m:",
         f"  physics model (smoothing + slots)     {model_step * 1e6:8.1f} us",
