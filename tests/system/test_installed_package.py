@@ -7,11 +7,9 @@ checkout: from an empty folder, with the cache folder left at its default under
 - ``vbi run`` on a shipped system, by its path inside the package (two_mass: the same numbers
   as this checkout's run of it, bit for bit) and by its name (the Yang & Yau sprung mass: the
   published 2.407 mm);
-- ``vbi study --quick --out DIR`` (one year, one seed, the cheapest EDWL grid, 2 s of traffic)
-  writes its tables and report; the cache holds the session's one-speed database, and the
-  installed package takes it as its own (same FMU content hashes, same parameter sets: the
-  file is not rebuilt) and gives the case's numbers of this checkout, bit for bit (with one
-  BLAS thread per process, as scripts/test.sh runs the suite).
+- ``vbi study --quick --out DIR`` (one year, one α, one seed, 2 s of traffic on the default
+  fleet path) writes its tables and report, and gives the case's numbers of this checkout, bit
+  for bit (with one BLAS thread per process, as scripts/test.sh runs the suite).
 """
 
 from __future__ import annotations
@@ -31,15 +29,14 @@ from orchestrator.build import fmu_sources
 from orchestrator.compose import ensure_fmus
 from orchestrator.simulate import simulate
 from orchestrator.ssp import read_system
-from orchestrator.studies import cases
 from orchestrator.studies.cases import run_case
 from orchestrator.studies.grid import CaseSpec
 
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[2]
-STUDY = ["--years", "1", "--seeds", "1", "--option", 'edwl_grid="one_speed"', "--option",
-         "duration=2.0", "--workers", "2", "--no-progress"]  # fmt: skip
+STUDY = ["--years", "1", "--alphas", "0", "--seeds", "1", "--option", "duration=2.0",
+         "--workers", "2", "--no-progress"]  # fmt: skip
 
 
 def _source_copy(target: Path) -> Path:
@@ -77,7 +74,7 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> dict:
     python = _install(_source_copy(root / "src"), root / "venv")
     (root / "work").mkdir()
     env = {k: v for k, v in os.environ.items()
-           if k not in ("VBI_CACHE", "VBI_EDWL_CACHE", "PYTHONPATH")}  # fmt: skip
+           if k not in ("VBI_CACHE", "PYTHONPATH")}  # fmt: skip
     env.update(XDG_CACHE_HOME=str(root / "xdg"), OPENBLAS_NUM_THREADS="1")
 
     def vbi(*args: str) -> subprocess.CompletedProcess:
@@ -97,7 +94,7 @@ def test_the_installed_package_is_not_the_checkout(installed):
     data_files = (
         "ssp/params/bridge_5span.ssv",
         "ssp/verification/fmu_variants.json",
-        "fmus/wheelloads/vehicle_defaults.json",
+        "fmus/wheelloads/fleet_kernel.c",
         "orchestrator/shim/pyshim.c",
     )
     for data in data_files:
@@ -127,20 +124,12 @@ def test_vbi_run_a_shipped_system_by_path_and_by_name(installed):
     assert w_mid["max_abs"] == pytest.approx(2.407e-3, rel=5e-3)  # Yang & Yau (1997)
 
 
-def test_vbi_study_quick_with_the_cached_database(installed, one_speed_database, monkeypatch,
-                                                  tmp_path):  # fmt: skip
-    database = one_speed_database[0].path
-    cached = installed["cache"] / "edwl" / database.name
-    cached.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(database, cached)
-    stamp = cached.stat().st_mtime_ns
+def test_vbi_study_quick_gives_this_checkouts_numbers(installed, tmp_path):
     installed["vbi"]("study", "--quick", "--out", "quick", *STUDY)
     out = installed["work"] / "quick"
     assert (out / "report.html").is_file() and (out / "tables" / "table5.csv").is_file()
-    assert cached.stat().st_mtime_ns == stamp  # the installed package's database is this one
     (record,) = (json.loads(p.read_text()) for p in (out / "cases").glob("*.json"))
-    assert record["result"]["edwl.database"] == database.name
-    monkeypatch.setattr(cases, "CACHE", cached.parent)
+    assert record["case"]["path"] == "fleet"
     here = run_case(CaseSpec.from_dict(record["case"]), tmp_path)
     spans = [k for k in record["result"] if k.startswith("span[") and k.endswith(".max_abs")]
     assert len(spans) == 15  # Rd, Rs and the lateral peak of the five spans
