@@ -211,7 +211,7 @@ def main() -> None:
 def worker(args: argparse.Namespace) -> None:
     tree = Path(args.tree)
     sys.path.insert(0, str(tree))
-    os.environ.setdefault("VBI_CACHE_DIR", str(Path(args.work) / "cache"))
+    os.environ.setdefault("VBI_CACHE", str(Path(args.work) / "cache"))
     if args.worker == "slots":
         result: Any = shipped_slots()
     else:

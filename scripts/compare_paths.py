@@ -33,7 +33,7 @@ Parts:
 Each run is kept under build/compare_paths/<digest>/ (the digest covers the model sources and
 parameter sets, so a changed model runs again): an interrupted comparison resumes. Results:
 benchmarks/results/compare_paths/{single.csv, traffic.csv, cost.csv, compare_paths.json,
-compare_paths.txt} (the printed tables).
+compare_paths.txt} (the printed tables; ``compare_paths_<part>.txt`` for one ``--part``).
 """
 
 from __future__ import annotations

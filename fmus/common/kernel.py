@@ -9,7 +9,7 @@ Where the compiled library comes from, in this order:
 
 1. ``<stem>-<hash>.so`` beside the C file: what ``vbi build`` puts into each FMU's resources,
    so an FMU runs its kernel on a host with no compiler;
-2. the same file in the kernel cache, ``$VBI_CACHE_DIR/kernels`` (default
+2. the same file in the kernel cache, ``$VBI_CACHE/kernels`` (default
    ``~/.cache/vbi-cosim/kernels``), compiled there with gcc (or ``$CC``) on first use — once
    per source version and machine, a fraction of a second.
 
@@ -63,8 +63,8 @@ class Kernel:
 
 
 def cache_dir() -> Path:
-    """The folder compiled kernels are cached in (``$VBI_CACHE_DIR/kernels``)."""
-    root = os.environ.get("VBI_CACHE_DIR")
+    """The folder compiled kernels are cached in (``$VBI_CACHE/kernels``)."""
+    root = os.environ.get("VBI_CACHE")
     if not root:
         xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
         root = str(Path(xdg) / "vbi-cosim")

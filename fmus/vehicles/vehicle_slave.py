@@ -36,7 +36,18 @@ from pythonfmu.enums import Fmi2Status
 from fmus.common.slave import VbiSlave
 from fmus.vehicles.contact import VehicleInputs
 
-_SURFACE = ["x", "v", "y", "active", "road_r", "road_drdx", "deck_w", "deck_dwdt", "deck_dwdx"]
+_SURFACE = [
+    "x",
+    "v",
+    "y",
+    "active",
+    "road_r",
+    "road_drdx",
+    "deck_w",
+    "deck_dwdt",
+    "deck_dwdx",
+    "deck_v",
+]
 
 
 class VehicleSlave(VbiSlave):

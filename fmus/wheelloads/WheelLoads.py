@@ -43,7 +43,8 @@ class WheelLoads(VbiSlave):
 
     description = (
         "Wheel loads of the traffic on the deck: each vehicle's own dynamics on the road "
-        "(equivalent dynamic wheel loads, one-way coupled), or static loads"
+        "riding the deck fed back under its wheels (fully coupled), or a rigid deck when the "
+        "deck inputs are left unconnected (equivalent dynamic wheel loads), or static loads"
     )
     author = "vbi-cosim"
     state_attributes = ("fleet_state",)
@@ -87,7 +88,7 @@ class WheelLoads(VbiSlave):
         for row, (name, unit, text) in enumerate(deck):
             self.add_input_array(f"wheel[{{}}].{name}", n_w, unit, text, storage=self.deck[row])
         inputs = ["active", "x", "v", "y"]
-        loaded = inputs + ["deck_w", "deck_dwdt", "deck_dwdx"]
+        loaded = inputs + ["deck_w", "deck_dwdt", "deck_dwdx", "deck_v"]
         o = self.add_output_array
         self.wx = o("wheel[{}].x", n_w, "m", "Contact point along the road", depends_on=inputs)
         self.wy = o("wheel[{}].y", n_w, "m", "Contact point, lateral (+ left)", depends_on=inputs)
