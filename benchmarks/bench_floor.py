@@ -1,31 +1,39 @@
 """Each of our FMUs' step through our master, beside the FMI floor of the same calls.
 
-For every FMU in a realistic system, the master's own clock (``CoSimulation.seconds``: per
-instance, its inputs gathered and set, its doStep, its outputs read, its recording) gives the
-cost of one step through our master. The floor is what the same FMI calls cost when nothing
-happens behind them: a twin FMU with the same variables (same names, types, value references,
-arrays; built here with pythonfmu and our VbiSlave) whose step does nothing, called in a tight
-loop on prepared ctypes arrays — set the same input batches, doStep, get the same output and
-recording batches, through the FMU's raw C functions. The ratio is what our physics and our
-master add to what FMI itself costs.
+For every FMU in a realistic system, the cost of one step through our master: its inputs
+gathered and set, its doStep, its outputs read, its recording (``CoSimulation.seconds``, here
+counted in CPU time of the thread: the master's clock is pointed at ``time.thread_time``, and
+the clock's own cost is taken off). The floor is what the same FMI calls cost when nothing
+happens behind them: a twin FMU with the same variables (same names, types, value references;
+built here with pythonfmu on our VbiSlave, its Real inputs in one buffer and its Real outputs
+in another, in value-reference order: the cheapest layout a VbiSlave has) whose step does
+nothing, called in a tight loop on prepared ctypes arrays — set the same input batches,
+doStep, get the same output and recording batches, through the FMU's raw C functions. The
+ratio is what our physics and our master add to what FMI itself costs.
 
-Systems (the window measured is while the vehicles are on the deck):
-- a Truck18 crossing the 5-span bridge on a class-C road: Traffic, Truck18, Road (4 points),
-  Bridge (4 slots, slot outputs read by the truck);
+The two are measured alternately in one process, ``--repeats`` times (each time ``--steps``
+steps of ours, then each twin); each figure is the least of its repeats (the machine is
+shared). Systems (the window measured is while the vehicles are on the deck):
+
+- a Truck18 crossing the 5-span bridge on a class-C road at 1 ms: Traffic, Truck18, Road
+  (4 points), Bridge (4 slots, read by the truck);
 - a sedan (QuarterCar) crossing the same bridge and road;
-- a 100 kN moving force crossing the 25 m beam (MovingLoad, Bridge 1 slot);
-- ten trucks in convoy on the bridge: Bridge with 40 active slots, read by the trucks;
-- busy EDWL traffic (rho = 0.30): WheelLoads, Bridge with its hundreds of slots (span outputs
-  only: the loads do not feel the deck), Traffic.
+- a 100 kN force crossing the 25 m beam (MovingLoad, Bridge 1 slot);
+- ten trucks in convoy on the bridge: Bridge with 40 slots, read by the trucks;
+- busy CA traffic (rho = 0.30) on the fleet path at 5 ms: Traffic, WheelLoads (every vehicle
+  driven on the road and on the deck under it), Bridge (its slots read by the WheelLoads),
+  bridge_static;
+- a hundred trucks on the deck on the fleet path at 5 ms: Bridge with 400 slots, read.
 
-Prints the table and writes benchmarks/results/floor.txt; asserts nothing.
+Prints the table and writes benchmarks/results/floor.txt (and floor.json); asserts nothing.
 
-    .venv/bin/python benchmarks/bench_floor.py [--steps 2000] [--floor-steps 5000]
+    .venv/bin/python benchmarks/bench_floor.py [--steps 1000] [--repeats 5] [--only truck]
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import hashlib
 import json
 import re
@@ -33,31 +41,45 @@ import shutil
 import sys
 import tempfile
 import time
+import types
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from results_file import publish  # noqa: E402
 
+import orchestrator.master as master_module  # noqa: E402
 from orchestrator.fmu import Batch, FmuDescription, FmuInstance  # noqa: E402
-from orchestrator.master import CoSimulation, MasterOptions  # noqa: E402
-from orchestrator.studies.systems import Vehicle, convoy_system, fryba_system, ssv  # noqa: E402
+from orchestrator.master import CoSimulation, MasterOptions, _Block  # noqa: E402
+from orchestrator.studies.cases import road_parameters  # noqa: E402
+from orchestrator.studies.systems import (  # noqa: E402
+    Vehicle,
+    convoy_system,
+    convoy_traffic_system,
+    fryba_system,
+    ssv,
+    traffic_record_patterns,
+    traffic_system,
+)
 
 OUT = REPO / "benchmarks" / "results" / "floor.txt"
 TWINS = REPO / "build" / "bench-twins"
 ROAD_C = {"roughness_mode": 3, "class_given": 3, "seed": 7}
 _ARRAY = re.compile(r"^(.*)\[(\d+)\](.*)$")
+_PY = {"Real": "float", "Integer": "int", "Boolean": "bool", "String": "str"}
 
 
 # ----------------------------------------------------------------------------- the twins
 def _declarations(desc: FmuDescription) -> list[str]:
-    """Python lines declaring ``desc``'s variables, in value-reference order, arrays kept."""
+    """Python lines declaring ``desc``'s variables, in value-reference order, arrays kept;
+    Real inputs and Real outputs (arrays and scalars) stored in one buffer each."""
     variables = sorted(desc.variables.values(), key=lambda v: v.value_reference)
     lines, k = [], 0
-    py = {"Real": "float", "Integer": "int", "Boolean": "bool", "String": "str"}
     while k < len(variables):
         v = variables[k]
+        real_io = v.type == "Real" and v.causality in ("input", "output")
         hit = _ARRAY.match(v.name)
         if hit and hit.group(2) == "1" and v.causality in ("input", "output"):
             prefix, suffix = hit.group(1), hit.group(3)
@@ -71,9 +93,10 @@ def _declarations(desc: FmuDescription) -> list[str]:
                     break
                 n += 1
             pattern = f"{prefix}[{{}}]{suffix}"
+            storage = f", storage=store({v.causality!r}, {n})" if real_io else ""
             lines.append(
                 f"self.add_array({pattern!r}, {n}, {v.causality!r}, {v.unit!r}, 'twin', "
-                f"type_={py[v.type]})"
+                f"type_={_PY[v.type]}{storage})"
             )
             k += n
             continue
@@ -82,16 +105,22 @@ def _declarations(desc: FmuDescription) -> list[str]:
             start = str(start).lower() in ("true", "1")
         if v.causality == "parameter":
             lines.append(
-                f"self.add_parameter({v.name!r}, {py[v.type]}({start!r}), 'twin', "
-                f"{v.unit!r}, type_={py[v.type]})"
+                f"self.add_parameter({v.name!r}, {_PY[v.type]}({start!r}), 'twin', "
+                f"{v.unit!r}, type_={_PY[v.type]})"
             )
         else:
+            storage = f", storage=store({v.causality!r}, 1)" if real_io else ""
             lines.append(
-                f"self.add_scalar({v.name!r}, {v.causality!r}, {py[v.type]}({start!r}), "
-                f"'twin', {v.unit!r}, type_={py[v.type]})"
+                f"self.add_scalar({v.name!r}, {v.causality!r}, {_PY[v.type]}({start!r}), "
+                f"'twin', {v.unit!r}, type_={_PY[v.type]}{storage})"
             )
         k += 1
     return lines
+
+
+def _real_sizes(desc: FmuDescription) -> dict[str, int]:
+    real = [v for v in desc.variables.values() if v.type == "Real"]
+    return {c: sum(1 for v in real if v.causality == c) for c in ("input", "output")}
 
 
 def twin_fmu(real: Path) -> Path:
@@ -100,12 +129,15 @@ def twin_fmu(real: Path) -> Path:
 
     desc = FmuDescription(real)
     lines = _declarations(desc)
+    sizes = _real_sizes(desc)
     # one module name per variable list: two FMUs whose modules share a name clash in one
     # process (the first one imported is the one every instance runs)
     digest = hashlib.sha256("\n".join(lines).encode()).hexdigest()[:8]
     name = f"Floor{desc.model_identifier}{digest}"
     body = "\n        ".join(lines)
     source = f'''"""Floor twin of {desc.model_identifier}: the same variables, an empty step."""
+import numpy as np
+
 from fmus.common.slave import VbiSlave
 
 
@@ -114,6 +146,14 @@ class {name}(VbiSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        buffers = {{"input": np.zeros({sizes["input"]}), "output": np.zeros({sizes["output"]})}}
+        used = {{"input": 0, "output": 0}}
+
+        def store(causality, n):
+            start = used[causality]
+            used[causality] += n
+            return buffers[causality][start : start + n]
+
         {body}
 
     def advance(self, current_time, step_size):
@@ -131,126 +171,275 @@ class {name}(VbiSlave):
                         ignore=shutil.ignore_patterns("__pycache__", "*.so"))  # fmt: skip
         FmuBuilder.build_FMU(stage / f"{name}.py", dest=stage, project_files=[stage / "fmus"])
         shutil.move(stage / f"{name}.fmu", target)
+    twin = FmuDescription(target)
+    for var in desc.variables.values():
+        if twin.variables[var.name].value_reference != var.value_reference:
+            target.unlink()
+            raise RuntimeError(f"twin of {real.name}: {var.name} has another value reference")
     return target
 
 
-# ----------------------------------------------------------------------------- the floor
-def floor_per_step(real: Path, batches: list[tuple[str, str, list[int]]], steps: int) -> float:
-    """Seconds per step of the raw calls ``batches`` ((set|get, type, vrs)) + one doStep, on
-    the twin of ``real``."""
-    twin = FmuInstance("twin", FmuDescription(twin_fmu(real)))  # our logger, as in a run
-    twin.setup(0.0, None)
-    twin.exit_initialization()
-    raw, c = twin._raw, twin._component
-    calls, keep = [], []  # keep: the batches own the arrays the calls point at
-    for kind, vtype, vrs in batches:
-        b = Batch(vtype, vrs)
-        keep.append(b)
-        calls.append(((raw.set if kind == "set" else raw.get)[vtype], b.vr_address, b.n, b.address))
-    do_step = raw.do_step
-    t0 = time.process_time()
-    for k in range(steps):
-        for func, vr, n, address in calls:
-            func(c, vr, n, address)
-        do_step(c, k * 1e-3, 1e-3, 1)
-    elapsed = time.process_time() - t0
-    twin.terminate_and_free()
-    return elapsed / steps
+class Floor:
+    """A twin instance and its prepared raw calls: (set|get, batch) + one doStep per step."""
+
+    def __init__(self, real: Path, batches: list[tuple[str, Batch]]) -> None:
+        self.twin = FmuInstance("twin", FmuDescription(twin_fmu(real)))  # our logger, as in a run
+        self.twin.setup(0.0, None)
+        self.twin.exit_initialization()
+        raw, self.component = self.twin._raw, self.twin._component
+        self.keep = []  # the batches own the arrays the calls point at
+        self.calls = []
+        for kind, batch in batches:
+            copy = Batch(batch.type, list(batch.key))
+            copy.values[:] = batch.values  # the same values as ours
+            self.keep.append(copy)
+            func = (raw.set if kind == "set" else raw.get)[batch.type]
+            self.calls.append((func, copy.vr_address, copy.n, copy.address))
+        self.do_step = raw.do_step
+
+    def per_step(self, steps: int, h: float) -> float:
+        """CPU seconds per step of the calls."""
+        calls, c, do_step = self.calls, self.component, self.do_step
+        t0 = time.process_time()
+        for k in range(steps):
+            for func, vr, n, address in calls:
+                func(c, vr, n, address)
+            do_step(c, k * h, h, 1)
+        return (time.process_time() - t0) / steps
+
+    def close(self) -> None:
+        self.twin.terminate_and_free()
 
 
 # ----------------------------------------------------------------------------- through us
-def measured(builder, window: tuple[float, float], steps: int, record: list[str]) -> tuple:
-    """Run ``builder``'s system to the window's start, then ``steps`` steps timed per node
-    (CPU time of this process, as the floor's): {instance: s per step}, and the batches."""
-    system = builder.system()
-    step = system.step_size or 1e-3
-    sim = CoSimulation(system, MasterOptions(step=step, stop=window[1] + 1.0))
-    sim.instantiate()
-    from orchestrator.master import _Block
-    from orchestrator.record import MemoryRecorder
+class _Discard:
+    """A recorder that keeps nothing (the block's copies are the master's cost)."""
 
-    recorded = sim.match(record)
-    block = _Block(sim, recorded, MemoryRecorder())
-    while sim.time < window[0]:
-        sim.step()
-    seconds0 = dict(sim.seconds)
-    clock = time.process_time()
-    wall0 = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-        block.sample()
-    cpu = time.process_time() - clock
-    wall = time.perf_counter() - wall0
-    per_node = {n: (sim.seconds[n] - seconds0[n]) / steps * cpu / wall for n in sim.order}
-    batches = {}
-    for name, node in sim.nodes.items():
-        calls = [("set", t, list(b.key)) for t, b in node.inputs.items()]
-        calls += [("get", t, list(b.key)) for t, b in node.outputs.items()]
-        if node.feedthrough:
-            calls += [("set", t, list(b.key)) for t, b in node.inputs.items()]
-        calls += [("get", b.type, list(b.key)) for inst, b, _, _ in block.readers
-                  if inst.name == name]  # fmt: skip
-        batches[name] = (Path(system.components[name].source_path), calls)
-    sim.close()
-    total = cpu / steps
-    return per_node, batches, total
+    def start(self, names: list[str], units: list[str | None]) -> None:
+        pass
+
+    def samples(self, times: Any, values: Any) -> None:
+        pass
+
+    def close(self, status: str) -> None:
+        pass
 
 
-def systems() -> list[tuple[str, object, tuple[float, float], list[str]]]:
+def clock_cost() -> float:
+    """CPU seconds one ``time.thread_time`` call takes: what each clocked interval of the
+    master adds to the instance it times."""
+    clock = time.thread_time
+    best = 1.0
+    for _ in range(5):
+        t0 = time.process_time()
+        for _ in range(20000):
+            clock()
+        best = min(best, (time.process_time() - t0) / 20000)
+    return best
+
+
+class Ours:
+    """One system through our master, at the start of its measured window."""
+
+    def __init__(self, builder: Any, start: float, record: list[str],
+                 sent: dict[tuple[str, int], int] | None = None) -> None:  # fmt: skip
+        system = builder.system()
+        self.twins = sent is not None
+        if self.twins:  # every FMU replaced by its twin: what the master alone costs
+            system = copy.deepcopy(system)
+            for comp in system.components.values():
+                comp.source_path = twin_fmu(Path(comp.source_path))
+        self.step_size = system.step_size or 1e-3
+        self.sim = CoSimulation(system, MasterOptions(step=self.step_size, stop=1e6))
+        self.sim.instantiate()
+        self.block = _Block(self.sim, self.sim.match(record), _Discard())
+        while self.sim.time < start - 1e-9:
+            self.sim.step()
+        self.sources = {n: Path(system.components[n].source_path) for n in self.sim.order}
+        # clocked intervals per step and instance: its step, and one per recorded batch
+        self.intervals = {n: 1 + sum(1 for i, *_ in self.block.readers if i.name == n)
+                          for n in self.sim.order}  # fmt: skip
+        # the input batches (instance, position) the real run sets at each step: a twin's
+        # outputs never change, so the master would skip every set of the twins (as it
+        # skips a set of unchanged values); those of ``sent`` are made to differ
+        self.forced = [batch for (name, k), batch in self.input_batches().items()
+                       if sent and sent.get((name, k), 0)]  # fmt: skip
+
+    def input_batches(self) -> dict[tuple[str, int], Batch]:
+        """{(instance, position among its input batches): batch}."""
+        return {(node.name, k): batch for node, inputs, *_ in self.sim._program
+                for k, (_, _, batch) in enumerate(inputs)}  # fmt: skip
+
+    def sets_per_step(self, steps: int = 50) -> dict[tuple[str, int], int]:
+        """How many times per step the master really sets each input batch (a set of the
+        same values as the last one is skipped; a feed-through FMU settled after its
+        sources is set twice), counted over ``steps`` steps on the raw functions."""
+        by_address = {batch.vr_address: key for key, batch in self.input_batches().items()}
+        counts = dict.fromkeys(by_address.values(), 0)
+        saved = {}
+        for node in self.sim.nodes.values():
+            raw = node.instance._raw
+            saved[node.name] = dict(raw.set)
+            for vtype, func in raw.set.items():
+
+                def counting(c: int, vr: int, n: int, address: int, func: Any = func) -> int:
+                    if vr in by_address:
+                        counts[by_address[vr]] += 1
+                    return func(c, vr, n, address)
+
+                raw.set[vtype] = counting
+        try:
+            for _ in range(steps):
+                self.sim.step()
+                self.block.sample()
+        finally:
+            for node in self.sim.nodes.values():
+                node.instance._raw.set.update(saved[node.name])
+        return {key: round(n / steps) for key, n in counts.items()}
+
+    def calls(self, sent: dict[tuple[str, int], int]) -> dict[str, list[tuple[str, Batch]]]:
+        """Each instance's FMI calls of a step besides doStep: the sets the master makes
+        (``sent``), its coupling outputs' gets, its recorded outputs' gets."""
+        out: dict[str, list[tuple[str, Batch]]] = {}
+        for node, inputs, _, _, _, outputs in self.sim._program:
+            name = node.name
+            calls = [("set", batch) for k, (_, _, batch) in enumerate(inputs)
+                     for _ in range(sent.get((name, k), 0))]  # fmt: skip
+            calls += [("get", batch) for batch in outputs]
+            calls += [("get", b) for inst, b, _, _ in self.block.readers if inst.name == name]
+            out[name] = calls
+        return out
+
+    def per_step(self, steps: int, clock: float) -> tuple[dict[str, float], float]:
+        """({instance: CPU s per step}, master's own CPU s per step) over ``steps`` steps."""
+        sim, block = self.sim, self.block
+        forced = [batch for batch in self.forced if batch._sent is not None]
+        seconds0 = dict(sim.seconds)
+        t0 = time.process_time()
+        for _ in range(steps):
+            for batch in forced:  # what the batch sent last differs from what it holds
+                batch._sent[0] = batch.values[0] + 1
+            sim.step()
+            block.sample()
+        total = (time.process_time() - t0) / steps
+        nodes = {n: (sim.seconds[n] - seconds0[n]) / steps - clock * self.intervals[n]
+                 for n in sim.order}  # fmt: skip
+        clocks = clock * 2 * sum(self.intervals.values())
+        return nodes, total - sum(nodes.values()) - clocks
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+def systems() -> list[tuple[str, Any, float, list[str]]]:
+    """(label, system builder, start of the measured window in s, recorded patterns)."""
     truck = Vehicle("truck18", ssv("truck18"), speed=25.0, x0=-100.0)
     sedan = Vehicle("quarter_car", ssv("sedan"), speed=25.0, x0=-100.0)
     # on the deck from (0 + 100)/25 = 4 s
-    crossing = dict(stop=12.0, road_parameters=ROAD_C, bridge_parameters=ssv("bridge_5span"))
+    crossing = dict(stop=20.0, road_parameters=ROAD_C, bridge_parameters=ssv("bridge_5span"))
     convoy = [Vehicle("truck18", {**ssv("truck18"), "seed": k + 1}, lane=1 + k % 2,
                       speed=20.0, x0=-20.0 - 30.0 * k) for k in range(10)]  # fmt: skip
+    busy_road = {**road_parameters(11), "year": 10.0, "alpha": 1.0}
+    busy = traffic_system("busy_fleet", rho=0.30, seed=3, path="fleet", road=busy_road,
+                          stop=40.0, step=5e-3)  # fmt: skip
+    # a hundred trucks at 3 m/s, both lanes, their 400 wheels on the deck for the window
+    hundred = [(1, 1 + k % 2, 3.0, 20.0 + 6.0 * (k // 2)) for k in range(100)]
+    crowd = convoy_traffic_system("hundred_trucks", hundred, path="fleet", road=ROAD_C,
+                                  stop=40.0, step=5e-3)  # fmt: skip
+    wheels = ["vehicle1.wheel[*].Fz"]
     return [
-        ("truck crossing (Truck18, Road 4 points, Bridge 4 slots)",
-         convoy_system("truck_crossing", [truck], **crossing), (4.5, 14.0),
-         ["bridge.span[*].w_mid", "vehicle1.wheel[*].Fz"]),
-        ("sedan crossing (QuarterCar, Road 1 point, Bridge 1 slot)",
-         convoy_system("sedan_crossing", [sedan], **crossing), (4.5, 14.0),
-         ["bridge.span[*].w_mid", "vehicle1.wheel[*].Fz"]),
-        ("moving force on the 25 m beam (MovingLoad, Bridge 1 slot)",
-         fryba_system(0.5), (0.05, 0.5), ["bridge.span[*].w_mid"]),
-        ("ten trucks in convoy (Bridge 40 active slots, read)",
-         convoy_system("convoy10", convoy, stop=30.0, bridge_parameters=ssv("bridge_5span")),
-         (15.0, 30.0), ["bridge.span[*].w_mid"]),
+        ("truck crossing, 1 ms (Truck18, Road 4 points, Bridge 4 slots)",
+         convoy_system("truck_crossing", [truck], **crossing), 4.5,
+         ["bridge.span[*].w_mid", *wheels]),
+        ("sedan crossing, 1 ms (QuarterCar, Road 1 point, Bridge 1 slot)",
+         convoy_system("sedan_crossing", [sedan], **crossing), 4.5,
+         ["bridge.span[*].w_mid", *wheels]),
+        ("moving force on the 25 m beam, 1 ms (MovingLoad, Bridge 1 slot)",
+         fryba_system(0.5), 0.05, ["bridge.span[*].w_mid"]),
+        ("ten trucks in convoy, 1 ms (Bridge 40 slots, read)",
+         convoy_system("convoy10", convoy, stop=40.0, bridge_parameters=ssv("bridge_5span")),
+         15.0, ["bridge.span[*].w_mid"]),
+        ("busy traffic rho = 0.30, fleet path, 5 ms (WheelLoads, Bridge 56 slots)",
+         busy, 1.0, traffic_record_patterns()),
+        ("a hundred trucks, fleet path, 5 ms (WheelLoads 100 trucks, Bridge 400 slots)",
+         crowd, 0.1, traffic_record_patterns()),
     ]  # fmt: skip
+
+
+def measure(label: str, builder: Any, start: float, record: list[str], args: Any,
+            clock: float) -> tuple[list[tuple[str, float, float, float]], float]:  # fmt: skip
+    """[(instance, ours, master on its twin, floor)] and the master's own cost beside the
+    instances, s per step, each the least of the repeats."""
+    ours = Ours(builder, start, record)
+    sent = ours.sets_per_step()
+    empty = Ours(builder, start, record, sent=sent)
+    calls = ours.calls(sent)
+    floors = {n: Floor(ours.sources[n], calls[n]) for n in ours.sim.order}
+    best = {key: {n: float("inf") for n in floors} for key in ("ours", "master", "floor")}
+    best_master = float("inf")
+    try:
+        for _ in range(args.repeats):
+            nodes, master = ours.per_step(args.steps, clock)
+            best_master = min(best_master, master)
+            twins, _ = empty.per_step(args.steps, clock)
+            for name, floor in floors.items():
+                best["ours"][name] = min(best["ours"][name], nodes[name])
+                best["master"][name] = min(best["master"][name], twins[name])
+                best["floor"][name] = min(
+                    best["floor"][name], floor.per_step(args.floor_steps, ours.step_size)
+                )
+    finally:
+        for floor in floors.values():
+            floor.close()
+        ours.close()
+        empty.close()
+    rows = [(n, best["ours"][n], best["master"][n], best["floor"][n]) for n in floors]
+    return rows, best_master
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--floor-steps", type=int, default=5000)
+    parser.add_argument("--steps", type=int, default=1000, help="steps of ours per repeat")
+    parser.add_argument("--floor-steps", type=int, default=2000, help="steps of a twin")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--only", default="", help="systems whose label contains this")
     args = parser.parse_args()
+    # the master's per-instance clock counts this thread's CPU time, not wall time
+    master_module.wallclock = types.SimpleNamespace(perf_counter=time.thread_time)
+    clock = clock_cost()
     lines = [
-        "FMU steps through our master beside the FMI floor (CPU time, us per step; ratio = "
-        "ours / floor)",
+        "FMU steps through our master beside the FMI floor: CPU time per communication step "
+        f"(us), least of {args.repeats} alternating repeats; ratio = ours / floor",
+        "master = our master driving the twins (an empty step behind the same calls): what the "
+        "master's per-call code adds to the floor; its ratio = master / floor",
+        f"command: .venv/bin/python benchmarks/bench_floor.py --steps {args.steps} "
+        f"--floor-steps {args.floor_steps} --repeats {args.repeats}"
+        + (f" --only {args.only!r}" if args.only else ""),
         "",
-        f"{'system':<58} {'instance':<12} {'ours':>8} {'floor':>8} {'ratio':>6}",
+        f"{'system':<78} {'instance':<14} {'ours':>8} {'floor':>8} {'ratio':>6} "
+        f"{'master':>8} {'ratio':>6}",
     ]
     results = []
-    for label, builder, window, record in systems():
-        window = (window[0], window[0] + args.steps * (builder.step or 1e-3))
-        per_node, batches, total = measured(builder, window, args.steps, record)
-        first = True
-        for name, ours in per_node.items():
-            fmu, calls = batches[name]
-            floor = floor_per_step(fmu, calls, args.floor_steps)
-            results.append((label, name, ours, floor))
+    for label, builder, start, record in systems():
+        if args.only and args.only not in label:
+            continue
+        rows, master = measure(label, builder, start, record, args, clock)
+        for k, (name, ours, twin, floor) in enumerate(rows):
+            results.append({"system": label, "instance": name, "ours_s": ours,
+                            "master_on_twin_s": twin, "floor_s": floor})  # fmt: skip
             lines.append(
-                f"{label if first else '':<58} {name:<12} {ours * 1e6:8.1f} {floor * 1e6:8.1f} "
-                f"{ours / floor:6.2f}"
+                f"{label if k == 0 else '':<78} {name:<14} {ours * 1e6:8.1f} {floor * 1e6:8.1f} "
+                f"{ours / floor:6.2f} {twin * 1e6:8.1f} {twin / floor:6.2f}"
             )
-            first = False
-        master = total - sum(per_node.values())
-        lines.append(f"{'':<58} {'(master)':<12} {master * 1e6:8.1f}")
-    worst = max(results, key=lambda r: r[2] / r[3])
-    lines += ["", f"largest ratio: {worst[2] / worst[3]:.2f} ({worst[1]} in {worst[0]})"]
-    publish(lines, OUT)
-    (OUT.with_suffix(".json")).write_text(json.dumps(
-        [{"system": s, "instance": i, "ours_s": o, "floor_s": f} for s, i, o, f in results],
-        indent=1))  # fmt: skip
+        lines.append(f"{'':<78} {'(master)':<14} {master * 1e6:8.1f}")
+        print("\n".join(lines[-len(rows) - 1 :]), flush=True)
+    worst = max(results, key=lambda r: r["ours_s"] / r["floor_s"])
+    lines += ["", f"largest ratio: {worst['ours_s'] / worst['floor_s']:.2f} "
+              f"({worst['instance']} in {worst['system']})"]  # fmt: skip
+    print()
+    publish(lines, OUT if not args.only else OUT.with_name("floor_only.txt"))
+    if not args.only:
+        OUT.with_suffix(".json").write_text(json.dumps(results, indent=1))
 
 
 if __name__ == "__main__":

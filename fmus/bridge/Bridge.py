@@ -15,6 +15,7 @@ loads act through ``do_step``. The span and support outputs come with every step
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +48,9 @@ class Bridge(VbiSlave):
         self.spans = tuple(float(s) for s in spans)
         n_spans, n_sup = len(self.spans), len(self.spans) + 1
         self.model: BridgeModel | None = None
+        # until initialisation ends (a master may read outputs before), nothing to read
+        self._read: Callable[[], None] = lambda: None
+        self._step: Callable[[float], None] | None = None
 
         sec = FIVE_SPAN_SECTION
         self.add_parameter("E", sec["E"], "Young's modulus of the deck", "Pa")
@@ -100,19 +104,25 @@ class Bridge(VbiSlave):
         self.Fy = self.add_input_array(
             "slot[{}].Fy", n, "N", "Lateral contact force on deck, +y", storage=self.loads[3]
         )
+        # the slot outputs too: a master reading all of them moves one slice
+        self.deck = np.zeros((4, n))
         pos = ["x", "y"]
         self.w = self.add_output_array(
-            "slot[{}].w", n, "m", "Deck vertical displacement at the contact, +up", depends_on=pos
-        )
+            "slot[{}].w", n, "m", "Deck vertical displacement at the contact, +up",
+            depends_on=pos, storage=self.deck[0],
+        )  # fmt: skip
         self.dwdt = self.add_output_array(
-            "slot[{}].dwdt", n, "m/s", "Partial time derivative of w at fixed x", depends_on=pos
-        )
+            "slot[{}].dwdt", n, "m/s", "Partial time derivative of w at fixed x",
+            depends_on=pos, storage=self.deck[1],
+        )  # fmt: skip
         self.dwdx = self.add_output_array(
-            "slot[{}].dwdx", n, "1", "Slope dw/dx of the deck at the contact", depends_on=pos
-        )
+            "slot[{}].dwdx", n, "1", "Slope dw/dx of the deck at the contact",
+            depends_on=pos, storage=self.deck[2],
+        )  # fmt: skip
         self.v = self.add_output_array(
-            "slot[{}].v", n, "m", "Deck lateral displacement at the contact, +y", depends_on=pos
-        )
+            "slot[{}].v", n, "m", "Deck lateral displacement at the contact, +y",
+            depends_on=pos, storage=self.deck[3],
+        )  # fmt: skip
         self.lazy_outputs([self.w, self.dwdt, self.dwdx, self.v], self._read_slots)
         self.w_mid = self.add_output_array("span[{}].w_mid", n_spans, "m", "Mid-span vertical")
         self.v_mid = self.add_output_array("span[{}].v_mid", n_spans, "m", "Mid-span lateral")
@@ -165,8 +175,10 @@ class Bridge(VbiSlave):
             self.model = BridgeModel.from_params(params)
         model = self.model
         model.use_outputs(self.w_mid, self.v_mid, self.a_mid, self.w_mid_static, self.Rz)
-        model.reserve(self.loads.shape[1])
-        model.bind(self.loads, (self.x, self.y, self.w, self.dwdt, self.dwdx, self.v))
+        # the step and the slot read, bound to this FMU's arrays (one C call each)
+        self._step, self._read = model.bind(
+            self.loads, (self.x, self.y, self.w, self.dwdt, self.dwdx, self.v)
+        )
         model.reset(self.x, self.y, self.Fz, self.Fy, static=self.start_static)
         modes = model.modes
         self.f1_vertical = modes.first("vertical")
@@ -177,11 +189,10 @@ class Bridge(VbiSlave):
             self.log(f"Bridge: the numpy step runs: {model.kernel_reason}", Fmi2Status.ok)
 
     def _read_slots(self) -> None:
-        if self.model is not None:  # a master may read outputs before initialisation ends
-            self.model.read_into(self.x, self.y, self.w, self.dwdt, self.dwdx, self.v)
+        self._read()
 
     def advance(self, current_time: float, step_size: float) -> None:
-        self.model.advance_loads(self.loads, step_size)
+        self._step(step_size)
 
     # ------------------------------------------------------------------ FMU state
     @property

@@ -2,17 +2,48 @@
  * BridgeModel.advance and BridgeModel.read (their numpy code is the definition and the tests'
  * reference; tests/unit/test_bridge_kernel.py checks the two agree to round-off).
  *
- * Everything is owned by Python (numpy arrays of fmus/bridge/reduced.py and of the model's
- * state); bridge_t only points at them. Shapes, row-major:
+ * Everything is owned by Python (numpy arrays of fmus/bridge/reduced.py, of the model's state
+ * and of the kernel's scratch, fmus/bridge/kernel.py); bridge_t only points at them. Shapes,
+ * row-major:
  *   phi_v (n_elem, 6, n_modes), phi_l (n_elem, 4, n_modes): modes on an element's vertical
  *     DOFs (w, theta_y, theta_x at both nodes) and lateral DOFs (v, theta_z);
  *   flex_v (3 n_nodes)^2, flex_l (2 n_nodes)^2: static flexibility of the two DOF groups;
  *   mid_* (n_spans, .), reaction_* (n_z, .): span mid-points and vertical supports;
- *   loads (4, cap): x, y, Fz, Fy rows of the point loads.
+ *   loads (2, 4, cap): the loads now and a step ago, rows x, y, Fz, Fy.
  * Units are SI throughout; signs as in model.py (Fz > 0 pushes the deck down).
+ *
+ * How the work is ordered (the numbers are model.py's, the order of the sums differs):
+ * the located loads are gathered on the nodes they load (``nodal_t``: a node's three
+ * vertical and two lateral consistent nodal loads, for the nodes touched only), so that the
+ * modal force, the span and support outputs and the static field cost per loaded node; a read
+ * works per node of the points' elements (the modes' values there once per node, however many
+ * points share it). Nothing is per DOF of the mesh, except the banded sweep of the static
+ * field, taken only where it is cheaper than pairs of nodes (bridge_read). The loads' nodal
+ * gathers and static fields are kept between calls, each stamped with the content stamp of the
+ * load buffer it was made from (``index[3 + buffer]``, which every write of a buffer bumps,
+ * Python's too): the loads of a step ago are this step's loads a step later.
  */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("O3") /* vectorise the loops over modes (no fast-math: sums stay IEEE) */
+#endif
 #include <math.h>
 #include <string.h>
+
+/* the located loads of one load buffer gathered on the nodes they load */
+typedef struct {
+    long stamp;      /* content stamp of the buffer it was built from; -1: none */
+    long count;      /* nodes loaded */
+    long *nodes;     /* (n_nodes,) the nodes loaded, count of them */
+    long *slot;      /* (n_nodes,) position of a node in ``nodes``, -1 if not loaded */
+    double *fv;      /* (count, 3) nodal loads on the vertical DOFs (w, theta_y, theta_x) */
+    double *fl;      /* (count, 2) nodal loads on the lateral DOFs (v, theta_z) */
+    long *elem;      /* (cap,) each load's element (a hint for the next location) */
+    long on;         /* loads on the deck */
+    /* the exact static field K^-1 F of these loads, by banded sweeps (model.py _static_at),
+     * on each group's free DOFs; stamps as above, -1: not computed */
+    long field_stamp_v, field_stamp_l;
+    double *field_v, *field_l; /* (n_free_v,), (n_free_l,) */
+} nodal_t;
 
 typedef struct {
     int n_nodes, n_modes, n_spans, n_z;
@@ -30,15 +61,19 @@ typedef struct {
     const double *reaction_q, *reaction_qdd, *reaction_load;
     double *q, *qd, *qdd, *f, *f_prev, *clock; /* clock: time, last dt, at rest */
     double *w_mid, *v_mid, *a_mid, *w_mid_static, *Rz;
-    /* the loads now and a step ago: buffers (2, 4, cap) of rows x, y, Fz, Fy, and
-     * index = (which buffer is now, loads in buffer 0, loads in buffer 1) */
+    /* the loads now and a step ago: buffers (2, 4, cap) of rows x, y, Fz, Fy, and index =
+     * (which buffer is now, loads in buffer 0, in buffer 1, content stamps of buffers 0, 1) */
     double *loads;
     long *index;
     long cap;
-    /* scratch of cap entries: located loads now (a) and a step ago (b); work 4 n_modes */
-    long *elem_a, *elem_b;
-    double *bv_a, *bl_a, *bv_b, *bl_b, *work;
-    double *field; /* 2 n_free_v + n_free_l: static fields of the loads now and before */
+    nodal_t *nodal;       /* [2]: the gathers of load buffers 0 and 1 */
+    double *work;         /* 4 n_modes */
+    /* per node of a read: the read it was last computed for, and its 16 values (modal
+     * w, theta_y, theta_x of q_e and of qd_e, modal v, theta_z of q_e; static vertical now,
+     * before, static lateral now) */
+    long *node_read;      /* (n_nodes,) */
+    double *node_values;  /* (n_nodes, 16) */
+    long *reads;          /* [1]: reads so far */
 } bridge_t;
 
 typedef struct {
@@ -47,19 +82,25 @@ typedef struct {
     double w[6], dwdx[6], v[4]; /* shape-function weights on the element's DOFs */
 } point_t;
 
-/* The element under x (as numpy's searchsorted(node_x, x, "right") - 1, clipped) and the FE
- * shape functions there; points off the deck get zero weights (model.py: point_operator). */
-static void locate(const bridge_t *b, double x, double y, point_t *p)
+/* The element under x (as numpy's searchsorted(node_x, x, "right") - 1, clipped), tried
+ * first at ``hint`` (the element of the same load a step ago), and the FE shape functions
+ * there; points off the deck get zero weights (model.py: point_operator). */
+static void locate(const bridge_t *b, double x, double y, long hint, point_t *p)
 {
     const double *nx = b->node_x;
-    long lo = 0, hi = b->n_nodes; /* first node > x lies in [lo, hi] */
-    while (lo < hi) {
-        long mid = (lo + hi) / 2;
-        if (nx[mid] <= x) lo = mid + 1; else hi = mid;
+    long last = b->n_nodes - 2, e;
+    if (hint >= 0 && hint <= last && nx[hint] <= x && (hint == last || x < nx[hint + 1])) {
+        e = hint;
+    } else {
+        long lo = 0, hi = b->n_nodes; /* first node > x lies in [lo, hi] */
+        while (lo < hi) {
+            long mid = (lo + hi) / 2;
+            if (nx[mid] <= x) lo = mid + 1; else hi = mid;
+        }
+        e = lo - 1;
+        if (e < 0) e = 0;
+        if (e > last) e = last;
     }
-    long e = lo - 1;
-    if (e < 0) e = 0;
-    if (e > b->n_nodes - 2) e = b->n_nodes - 2;
     p->e = e;
     p->on = (x >= nx[0]) && (x <= nx[b->n_nodes - 1]);
     if (!p->on) {
@@ -85,33 +126,69 @@ static void locate(const bridge_t *b, double x, double y, point_t *p)
     p->dwdx[5] = y / l;
 }
 
-/* Located loads: element and consistent nodal loads bv = -Fz w, bl = Fy v; returns how many
- * lie on the deck. */
-static int locate_loads(const bridge_t *b, long n, const double *loads, long cap, long *elem,
-                        double *bv, double *bl)
+/* The modes on node i's vertical DOFs (3 rows of n_modes) and lateral DOFs (2 rows): rows of
+ * the element table, of element i (its first node) or, for the last node, of the last one. */
+static const double *node_phi_v(const bridge_t *b, long i)
 {
-    int on = 0;
-    point_t p;
-    for (long j = 0; j < n; j++) {
-        locate(b, loads[j], loads[cap + j], &p);
-        double fz = loads[2 * cap + j], fy = loads[3 * cap + j];
-        elem[j] = p.e;
-        for (int a = 0; a < 6; a++) bv[6 * j + a] = -fz * p.w[a];
-        for (int a = 0; a < 4; a++) bl[4 * j + a] = fy * p.v[a];
-        on += p.on;
-    }
-    return on;
+    long n_elem = b->n_nodes - 1, nm = b->n_modes;
+    return i < n_elem ? b->phi_v + 6 * nm * i : b->phi_v + 6 * nm * (n_elem - 1) + 3 * nm;
 }
 
-/* sum_j row[per * e_j + a] * b_j[a]: a DOF-group row (influence line) read at the loads */
-static double row_at_loads(const double *row, int per, int n, const long *elem,
-                           const double *bj)
+static const double *node_phi_l(const bridge_t *b, long i)
 {
+    long n_elem = b->n_nodes - 1, nm = b->n_modes;
+    return i < n_elem ? b->phi_l + 4 * nm * i : b->phi_l + 4 * nm * (n_elem - 1) + 2 * nm;
+}
+
+/* Gather load buffer ``which`` (n loads) on its nodes: the consistent nodal loads of each
+ * load on the deck, -Fz w on the vertical and Fy v on the lateral DOFs of its element's two
+ * nodes (model.py: Loads.at). */
+static void gather(const bridge_t *b, int which)
+{
+    nodal_t *g = &b->nodal[which];
+    long cap = b->cap, n = b->index[1 + which];
+    const double *loads = b->loads + which * 4 * cap;
+    for (long k = 0; k < g->count; k++) g->slot[g->nodes[k]] = -1;
+    g->count = 0;
+    g->on = 0;
+    point_t p;
+    for (long j = 0; j < n; j++) {
+        locate(b, loads[j], loads[cap + j], g->elem[j], &p);
+        g->elem[j] = p.e;
+        if (!p.on) continue;
+        g->on++;
+        double fz = loads[2 * cap + j], fy = loads[3 * cap + j];
+        for (int side = 0; side < 2; side++) {
+            long node = p.e + side, k = g->slot[node];
+            if (k < 0) {
+                k = g->slot[node] = g->count++;
+                g->nodes[k] = node;
+                memset(g->fv + 3 * k, 0, 3 * sizeof(double));
+                memset(g->fl + 2 * k, 0, 2 * sizeof(double));
+            }
+            for (int d = 0; d < 3; d++) g->fv[3 * k + d] += -fz * p.w[3 * side + d];
+            for (int d = 0; d < 2; d++) g->fl[2 * k + d] += fy * p.v[2 * side + d];
+        }
+    }
+    g->stamp = b->index[3 + which];
+}
+
+/* The gather of load buffer ``which``, rebuilt if the buffer changed since. */
+static const nodal_t *gathered(const bridge_t *b, int which)
+{
+    if (b->nodal[which].stamp != b->index[3 + which]) gather(b, which);
+    return &b->nodal[which];
+}
+
+/* sum over the loaded nodes of row . F for a row over a DOF group (per DOFs per node): an
+ * influence line read at the gathered loads */
+static double row_at_nodes(const double *row, int per, const nodal_t *g)
+{
+    const double *fj = per == 3 ? g->fv : g->fl;
     double sum = 0.0;
-    int m = 2 * per;
-    for (int j = 0; j < n; j++) {
-        const double *r = row + per * elem[j];
-        for (int a = 0; a < m; a++) sum += r[a] * bj[m * j + a];
+    for (long k = 0; k < g->count; k++) {
+        const double *r = row + per * g->nodes[k];
+        for (int d = 0; d < per; d++) sum += r[d] * fj[per * k + d];
     }
     return sum;
 }
@@ -125,36 +202,35 @@ int bridge_advance(const bridge_t *b, int n, const double *in, int ld, double dt
     for (int r = 0; r < 4; r++)
         for (int j = 0; j < n; j++) check += in[r * ld + j];
     if (!isfinite(check)) return 1;
-    long now = 1 - b->index[0], cap = b->cap;
+    int now = 1 - (int)b->index[0];
+    long cap = b->cap;
     double *loads = b->loads + now * 4 * cap;
     for (int r = 0; r < 4; r++) memcpy(loads + r * cap, in + r * ld, n * sizeof(double));
     b->index[0] = now;
     b->index[1 + now] = n;
+    b->index[3 + now]++; /* a new content: the gather below, and no static field yet */
+    /* the hint of each load's element: where it was a step ago */
+    const nodal_t *before = &b->nodal[1 - now];
+    if (before->stamp == b->index[4 - now])
+        memcpy(b->nodal[now].elem, before->elem, n * sizeof(long));
+    gather(b, now);
+    const nodal_t *g = &b->nodal[now];
     int nm = b->n_modes;
-    long *elem = b->elem_a;
-    double *bv = b->bv_a, *bl = b->bl_a;
-    int on = locate_loads(b, n, loads, cap, elem, bv, bl);
     double *clock = b->clock;
     clock[1] = dt;
-    if (clock[2] != 0.0 && on == 0) { /* a deck at rest with no load: only the clock moves */
+    if (clock[2] != 0.0 && g->on == 0) { /* a deck at rest with no load: only the clock moves */
         clock[0] += dt;
         return 0;
     }
     clock[2] = 0.0;
-    double *f = b->work; /* the loads' modal force */
+    double *f = b->work; /* the loads' modal force Phi^T F */
     for (int m = 0; m < nm; m++) f[m] = 0.0;
-    for (int j = 0; j < n; j++) {
-        const double *pv = b->phi_v + 6 * nm * elem[j], *pl = b->phi_l + 4 * nm * elem[j];
-        for (int a = 0; a < 6; a++) {
-            double bja = bv[6 * j + a];
-            if (bja != 0.0)
-                for (int m = 0; m < nm; m++) f[m] += bja * pv[a * nm + m];
-        }
-        for (int a = 0; a < 4; a++) {
-            double bja = bl[4 * j + a];
-            if (bja != 0.0)
-                for (int m = 0; m < nm; m++) f[m] += bja * pl[a * nm + m];
-        }
+    for (long k = 0; k < g->count; k++) {
+        const double *pv = node_phi_v(b, g->nodes[k]), *pl = node_phi_l(b, g->nodes[k]);
+        const double *fv = g->fv + 3 * k, *fl = g->fl + 2 * k;
+        for (int m = 0; m < nm; m++)
+            f[m] += fv[0] * pv[m] + fv[1] * pv[nm + m] + fv[2] * pv[2 * nm + m]
+                    + fl[0] * pl[m] + fl[1] * pl[nm + m];
     }
     /* Newmark, beta = 1/4, gamma = 1/2, unit modal masses (model.py: _coefficients) */
     double a0 = 4 / (dt * dt), a1 = 2 / dt, a2 = 4 / dt;
@@ -184,8 +260,8 @@ int bridge_advance(const bridge_t *b, int n, const double *in, int ld, double dt
             a += pw[m] * b->qdd[m];
         }
         if (b->has_flex) {
-            ws = row_at_loads(b->mid_static_w + 3 * b->n_nodes * k, 3, n, elem, bv);
-            vs = row_at_loads(b->mid_static_v + 2 * b->n_nodes * k, 2, n, elem, bl);
+            ws = row_at_nodes(b->mid_static_w + 3 * b->n_nodes * k, 3, g);
+            vs = row_at_nodes(b->mid_static_v + 2 * b->n_nodes * k, 2, g);
         } else {
             for (int m = 0; m < nm; m++) {
                 ws += pw[m] * f[m] / b->omega2[m];
@@ -201,7 +277,7 @@ int bridge_advance(const bridge_t *b, int n, const double *in, int ld, double dt
     if (b->reaction_q != NULL) {
         for (int i = 0; i < b->n_z; i++) {
             const double *rq = b->reaction_q + i * nm, *rqdd = b->reaction_qdd + i * nm;
-            double r = row_at_loads(b->reaction_load + 3 * b->n_nodes * i, 3, n, elem, bv);
+            double r = row_at_nodes(b->reaction_load + 3 * b->n_nodes * i, 3, g);
             for (int m = 0; m < nm; m++) r += rq[m] * q_eff[m] + rqdd[m] * b->qdd[m];
             b->Rz[b->support_z[i]] = r;
         }
@@ -227,140 +303,184 @@ static void banded_solve(const double *band, int kd, int n, double *x)
     }
 }
 
-/* The static field of located loads on one DOF group's free DOFs, by one banded solve. */
+/* The static field of gathered loads on one DOF group's free DOFs, by one banded solve. */
 static void static_field(const double *band, int kd, int n_free, const long *free, int per,
-                         long n, const long *elem, const double *bj, double *x)
+                         const double *fj, const nodal_t *g, double *x)
 {
-    int m = 2 * per;
     for (int i = 0; i < n_free; i++) x[i] = 0.0;
-    for (long j = 0; j < n; j++)
-        for (int a = 0; a < m; a++) {
-            long r = free[per * elem[j] + a];
-            if (r >= 0) x[r] += bj[m * j + a];
+    for (long k = 0; k < g->count; k++)
+        for (int d = 0; d < per; d++) {
+            long r = free[per * g->nodes[k] + d];
+            if (r >= 0) x[r] += fj[per * k + d];
         }
     banded_solve(band, kd, n_free, x);
 }
 
-/* A field on p's element rows (group DOFs per e_p .. per e_p + 2 per - 1). */
-static void field_rows(const double *x, const long *free, int per, long ep, double *g)
+/* The static field of gathered loads at node i's ``per`` DOFs of one group: from the banded
+ * field, or summed over the loaded nodes from the flexibility (pairs of nodes). */
+static void field_at(const double *field, const double *flex, const long *free, int per,
+                     int dim, long i, const double *fj, const nodal_t *g, double *out)
 {
-    for (int a = 0; a < 2 * per; a++) {
-        long r = free[per * ep + a];
-        g[a] = r >= 0 ? x[r] : 0.0;
+    if (field != NULL) {
+        for (int d = 0; d < per; d++) {
+            long r = free[per * i + d];
+            out[d] = r >= 0 ? field[r] : 0.0;
+        }
+        return;
+    }
+    for (int d = 0; d < per; d++) out[d] = 0.0;
+    for (long k = 0; k < g->count; k++) {
+        const double *f = fj + per * k;
+        long col = per * g->nodes[k];
+        for (int d = 0; d < per; d++) {
+            const double *row = flex + (long)(per * i + d) * dim + col;
+            for (int c = 0; c < per; c++) out[d] += row[c] * f[c];
+        }
     }
 }
 
-/* The static field K^-1 F of located loads at point p, contracted on p's element rows:
- * g[a] = sum_j flex[per e_p + a, per e_j + c] bj[c], a < 2 per. */
-static void static_rows(const double *flex, int per, int dim, long ep, int n, const long *elem,
-                        const double *bj, double *g)
-{
-    int m = 2 * per;
-    for (int a = 0; a < m; a++) {
-        const double *row = flex + (long)(per * ep + a) * dim;
-        g[a] = row_at_loads(row, per, n, elem, bj);
-    }
-}
-
-/* The deck now at points (x, y): w, dwdt, dwdx, v (BridgeModel.read). */
+/* The deck now at points (x, y): w, dwdt, dwdx, v (BridgeModel.read).
+ *
+ * With the correction, in model.py's terms, w = Phi(p) q + (G F)(p) - Phi(p) q_s and
+ * dwdt = Phi(p) qd + the rate of the static residual over the last step, with q_s = f/w^2:
+ * here Phi(p) (q - q_s) + (G F)(p) and Phi(p) (qd - (q_s - q_s,before)/dt) + the rate of
+ * (G F)(p), the modes' parts taken once per node of the points' elements. */
 void bridge_read(const bridge_t *b, int n_points, const double *x, const double *y, double *w,
                  double *dwdt, double *dwdx, double *v)
 {
     int nm = b->n_modes, correction = b->correction && b->has_flex;
-    long now = b->index[0], cap = b->cap, n_now = b->index[1 + now];
-    long n_before = b->index[2 - now];
-    /* the modes' coordinates read below: q, qd, and the static parts f/w^2 now and before */
-    double *qs = b->work, *qsb = b->work + nm;
+    int now = (int)b->index[0];
+    double dt = b->clock[1];
+    double *qe = b->work, *qde = b->work + nm; /* the coordinates the points read */
+    const nodal_t *gn = NULL, *gb = NULL;
+    const double *field_v = NULL, *field_vb = NULL, *field_l = NULL;
     if (correction) {
-        locate_loads(b, n_now, b->loads + now * 4 * cap, cap, b->elem_a, b->bv_a, b->bl_a);
-        locate_loads(b, n_before, b->loads + (1 - now) * 4 * cap, cap, b->elem_b, b->bv_b,
-                     b->bl_b);
+        gn = gathered(b, now);
+        gb = gathered(b, 1 - now);
         for (int m = 0; m < nm; m++) {
-            qs[m] = b->f[m] / b->omega2[m];
-            qsb[m] = b->f_prev[m] / b->omega2[m];
+            double qs = b->f[m] / b->omega2[m], qsb = b->f_prev[m] / b->omega2[m];
+            qe[m] = b->q[m] - qs;
+            qde[m] = b->qd[m] - (qs - qsb) / dt;
         }
+        /* the static fields at the points' nodes: pairs of nodes with the loaded nodes, or
+         * one banded sweep per field (a field of the loads a step ago is kept from then) */
+        nodal_t *mn = &b->nodal[now], *mb = &b->nodal[1 - now];
+        int have_v = mn->field_stamp_v == mn->stamp, have_l = mn->field_stamp_l == mn->stamp;
+        int have_vb = mb->field_stamp_v == mb->stamp;
+        double nodes = 2.0 * n_points;
+        double pairs = nodes * (9.0 * (gn->count + gb->count) + 4.0 * gn->count);
+        double sweep_v = 2.0 * b->n_free_v * (b->kd_v + 1.0);
+        double sweep_l = 2.0 * b->n_free_l * (b->kd_l + 1.0);
+        double sweeps = (have_v ? 0 : sweep_v) + (have_vb ? 0 : sweep_v) + (have_l ? 0 : sweep_l);
+        if (pairs > sweeps) {
+            if (!have_v) {
+                static_field(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3, gn->fv, gn,
+                             mn->field_v);
+                mn->field_stamp_v = mn->stamp;
+            }
+            if (!have_vb) {
+                static_field(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3, gb->fv, gb,
+                             mb->field_v);
+                mb->field_stamp_v = mb->stamp;
+            }
+            if (!have_l) {
+                static_field(b->band_l, b->kd_l, b->n_free_l, b->free_l, 2, gn->fl, gn,
+                             mn->field_l);
+                mn->field_stamp_l = mn->stamp;
+            }
+            field_v = mn->field_v;
+            field_vb = mb->field_v;
+            field_l = mn->field_l;
+        }
+    } else {
+        memcpy(qe, b->q, nm * sizeof(double));
+        memcpy(qde, b->qd, nm * sizeof(double));
     }
-    /* the static field at the points: pairs of points and loads while they are few (no cost
-     * grows with the mesh), one banded solve per field once a sweep is cheaper */
-    double pairs = (double)n_points * (double)(2 * n_now + n_before) * 32.0;
-    double sweeps = 3.0 * 2.0 * (b->n_free_v * (b->kd_v + 1.0) + b->n_free_l * (b->kd_l + 1.0));
-    int banded = correction && pairs > sweeps;
-    double *xv = b->field, *xvb = b->field + b->n_free_v, *xl = b->field + 2 * b->n_free_v;
-    if (banded) {
-        static_field(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3, n_now, b->elem_a, b->bv_a, xv);
-        static_field(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3, n_before, b->elem_b,
-                     b->bv_b, xvb);
-        static_field(b->band_l, b->kd_l, b->n_free_l, b->free_l, 2, n_now, b->elem_a, b->bl_a, xl);
-    }
-    double *aw = b->work + 2 * nm, *ax = b->work + 3 * nm; /* shapes at the point */
+    long read = ++b->reads[0];
+    const long *hints = b->nodal[now].elem;
+    long n_hints = b->index[1 + now];
     point_t p;
     for (int i = 0; i < n_points; i++) {
-        locate(b, x[i], y[i], &p);
+        locate(b, x[i], y[i], i < n_hints ? hints[i] : -1, &p);
         if (!p.on) {
             w[i] = dwdt[i] = dwdx[i] = v[i] = 0.0;
             continue;
         }
-        const double *pv = b->phi_v + 6 * nm * p.e, *pl = b->phi_l + 4 * nm * p.e;
-        for (int m = 0; m < nm; m++) aw[m] = ax[m] = 0.0;
-        for (int a = 0; a < 6; a++) {
-            const double *row = pv + a * nm;
-            double wa = p.w[a], xa = p.dwdx[a];
+        const double *u[2];
+        for (int side = 0; side < 2; side++) {
+            long node = p.e + side;
+            double *val = b->node_values + 16 * node;
+            u[side] = val;
+            if (b->node_read[node] == read) continue;
+            b->node_read[node] = read;
+            /* the modes at the node: 6 sums over the modes, side by side */
+            const double *pv = node_phi_v(b, node), *pl = node_phi_l(b, node);
+            double s0 = 0, s1 = 0, s2 = 0, t0 = 0, t1 = 0, t2 = 0, l0 = 0, l1 = 0;
             for (int m = 0; m < nm; m++) {
-                aw[m] += wa * row[m];
-                ax[m] += xa * row[m];
+                double r0 = pv[m], r1 = pv[nm + m], r2 = pv[2 * nm + m];
+                s0 += r0 * qe[m];
+                s1 += r1 * qe[m];
+                s2 += r2 * qe[m];
+                t0 += r0 * qde[m];
+                t1 += r1 * qde[m];
+                t2 += r2 * qde[m];
+                l0 += pl[m] * qe[m];
+                l1 += pl[nm + m] * qe[m];
             }
-        }
-        double sw = 0, st = 0, sx = 0, sv = 0;  /* modal parts */
-        double rw = 0, rwb = 0, rx = 0, rv = 0; /* the modes' static parts */
-        for (int m = 0; m < nm; m++) {
-            sw += aw[m] * b->q[m];
-            st += aw[m] * b->qd[m];
-            sx += ax[m] * b->q[m];
-        }
-        for (int a = 0; a < 4; a++) {
-            const double *row = pl + a * nm;
-            double va = p.v[a], s = 0, r = 0;
-            for (int m = 0; m < nm; m++) {
-                s += row[m] * b->q[m];
-                if (correction) r += row[m] * qs[m];
-            }
-            sv += va * s;
-            rv += va * r;
-        }
-        if (correction) {
-            for (int m = 0; m < nm; m++) {
-                rw += aw[m] * qs[m];
-                rwb += aw[m] * qsb[m];
-                rx += ax[m] * qs[m];
-            }
-            double g[6], gb[6], gl[4];
-            if (banded) {
-                field_rows(xv, b->free_v, 3, p.e, g);
-                field_rows(xvb, b->free_v, 3, p.e, gb);
-                field_rows(xl, b->free_l, 2, p.e, gl);
+            val[0] = s0, val[1] = s1, val[2] = s2, val[3] = t0, val[4] = t1, val[5] = t2;
+            val[6] = l0, val[7] = l1;
+            if (correction) {
+                field_at(field_v, b->flex_v, b->free_v, 3, 3 * b->n_nodes, node, gn->fv, gn,
+                         val + 8);
+                field_at(field_vb, b->flex_v, b->free_v, 3, 3 * b->n_nodes, node, gb->fv, gb,
+                         val + 11);
+                field_at(field_l, b->flex_l, b->free_l, 2, 2 * b->n_nodes, node, gn->fl, gn,
+                         val + 14);
             } else {
-                static_rows(b->flex_v, 3, 3 * b->n_nodes, p.e, (int)n_now, b->elem_a, b->bv_a, g);
-                static_rows(b->flex_v, 3, 3 * b->n_nodes, p.e, (int)n_before, b->elem_b,
-                            b->bv_b, gb);
-                static_rows(b->flex_l, 2, 2 * b->n_nodes, p.e, (int)n_now, b->elem_a, b->bl_a,
-                            gl);
+                memset(val + 8, 0, 8 * sizeof(double));
             }
-            double ws = 0, wsb = 0, xs = 0, vs = 0;
-            for (int a = 0; a < 6; a++) {
-                ws += p.w[a] * g[a];
-                wsb += p.w[a] * gb[a];
-                xs += p.dwdx[a] * g[a];
-            }
-            for (int a = 0; a < 4; a++) vs += p.v[a] * gl[a];
-            double res = ws - rw, res_before = wsb - rwb;
-            sw += res;
-            st += (res - res_before) / b->clock[1];
-            sx += xs - rx;
-            sv += vs - rv;
         }
-        w[i] = sw;
-        dwdt[i] = st;
-        dwdx[i] = sx;
-        v[i] = sv;
+        double sw = 0, st = 0, sx = 0, sv = 0, ws = 0, wsb = 0, xs = 0, vs = 0;
+        for (int side = 0; side < 2; side++) {
+            const double *val = u[side], *pw = p.w + 3 * side, *px = p.dwdx + 3 * side;
+            const double *pv = p.v + 2 * side;
+            for (int d = 0; d < 3; d++) {
+                sw += pw[d] * val[d];
+                st += pw[d] * val[3 + d];
+                sx += px[d] * val[d];
+                ws += pw[d] * val[8 + d];
+                wsb += pw[d] * val[11 + d];
+                xs += px[d] * val[8 + d];
+            }
+            for (int d = 0; d < 2; d++) {
+                sv += pv[d] * val[6 + d];
+                vs += pv[d] * val[14 + d];
+            }
+        }
+        w[i] = sw + ws;
+        dwdt[i] = correction ? st + (ws - wsb) / dt : st;
+        dwdx[i] = sx + xs;
+        v[i] = sv + vs;
     }
+}
+
+/* One step's calls on fixed arrays, each with one argument (an FMU's; kernel.py: bind). */
+typedef struct {
+    const bridge_t *bridge;
+    int n, ld;            /* loads in ``loads`` (rows x, y, Fz, Fy of length ld) */
+    const double *loads;
+    double dt;
+    int n_points;         /* points read at x, y into w, dwdt, dwdx, v */
+    const double *x, *y;
+    double *w, *dwdt, *dwdx, *v;
+} bridge_call_t;
+
+int bridge_call_advance(const bridge_call_t *c)
+{
+    return bridge_advance(c->bridge, c->n, c->loads, c->ld, c->dt);
+}
+
+void bridge_call_read(const bridge_call_t *c)
+{
+    bridge_read(c->bridge, c->n_points, c->x, c->y, c->w, c->dwdt, c->dwdx, c->v);
 }

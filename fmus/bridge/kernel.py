@@ -9,17 +9,33 @@ the same arithmetic compiled (fmus/common/kernel.py says where the library comes
 from __future__ import annotations
 
 import ctypes
-import operator
+import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from fmus.bridge.params import check_finite_inputs
+from fmus.bridge.params import COMPONENT, check_finite_inputs
 from fmus.common import kernel as compiled
 
 SOURCE = Path(__file__).with_name("bridge_kernel.c")
 _P = ctypes.c_void_p
+
+
+class _Nodal(ctypes.Structure):
+    """``nodal_t``: the loads of one load buffer gathered on the nodes they load."""
+
+    _fields_ = [
+        ("stamp", ctypes.c_long),
+        ("count", ctypes.c_long),
+        *((name, _P) for name in ("nodes", "slot", "fv", "fl", "elem")),
+        ("on", ctypes.c_long),
+        ("field_stamp_v", ctypes.c_long),
+        ("field_stamp_l", ctypes.c_long),
+        ("field_v", _P),
+        ("field_l", _P),
+    ]
 
 
 class _Bridge(ctypes.Structure):
@@ -35,9 +51,22 @@ class _Bridge(ctypes.Structure):
             "reaction_q", "reaction_qdd", "reaction_load", "q", "qd", "qdd", "f", "f_prev",
             "clock", "w_mid", "v_mid", "a_mid", "w_mid_static", "Rz", "loads", "index")),
         ("cap", ctypes.c_long),
-        *((name, _P) for name in
-          ("elem_a", "elem_b", "bv_a", "bl_a", "bv_b", "bl_b", "work", "field")),
+        *((name, _P) for name in ("nodal", "work", "node_read", "node_values", "reads")),
     ]  # fmt: skip
+
+
+class _Call(ctypes.Structure):
+    """``bridge_call_t``: an FMU's step and read on its own arrays, one argument each."""
+
+    _fields_ = [
+        ("bridge", _P),
+        ("n", ctypes.c_int),
+        ("ld", ctypes.c_int),
+        ("loads", _P),
+        ("dt", ctypes.c_double),
+        ("n_points", ctypes.c_int),
+        *((name, _P) for name in ("x", "y", "w", "dwdt", "dwdx", "v")),
+    ]
 
 
 def _address(array: np.ndarray | None) -> int | None:
@@ -79,22 +108,36 @@ class BridgeKernel:
             s.free_v, s.free_l = own(ops.free_v, np.int64), own(ops.free_l, np.int64)
             s.kd_v, s.kd_l = ops.band_v.shape[0] - 1, ops.band_l.shape[0] - 1
             s.n_free_v, s.n_free_l = ops.band_v.shape[1], ops.band_l.shape[1]
-            s.field = own(np.zeros(2 * s.n_free_v + s.n_free_l))
         s.support_z = own(ops.support_z, np.int64)
         for name in ("q", "qd", "qdd", "f", "f_prev", "clock"):
             setattr(s, name, _address(getattr(model, name)))  # in place: never rebound
         self.bind_outputs()
         s.work = own(np.zeros(4 * ops.n_modes))
         s.index = _address(model._index)
+        # per load buffer: its loads gathered on the nodes (stamp -1: nothing yet)
+        n_nodes = len(ops.node_x)
+        self.nodal = (_Nodal * 2)()
+        for g in self.nodal:
+            g.stamp = g.field_stamp_v = g.field_stamp_l = -1
+            g.nodes, g.slot = own(np.zeros(n_nodes, np.int64)), own(np.full(n_nodes, -1))
+            g.fv, g.fl = own(np.zeros(3 * n_nodes)), own(np.zeros(2 * n_nodes))
+            g.field_v, g.field_l = (
+                own(np.zeros(max(s.n_free_v, 1))),
+                own(np.zeros(max(s.n_free_l, 1))),
+            )
+        s.nodal = ctypes.addressof(self.nodal)
+        # per node of a read: the read it was computed for, and its values
+        s.node_read, s.node_values = own(np.zeros(n_nodes, np.int64)), own(np.zeros(16 * n_nodes))
+        s.reads = own(np.zeros(1, np.int64))
         self._struct = ctypes.addressof(s)
         self._advance = self.library.function(
             "bridge_advance", [_P, ctypes.c_int, _P, ctypes.c_int, ctypes.c_double], ctypes.c_int
         )
         self._read = self.library.function("bridge_read", [_P, ctypes.c_int, *[_P] * 6])
+        self._call_advance = self.library.function("bridge_call_advance", [_P], ctypes.c_int)
+        self._call_read = self.library.function("bridge_call_read", [_P])
         self.capacity = -1
         self.bind_buffers()
-        self._bound_loads: np.ndarray | None = None
-        self._bound_reads: tuple[np.ndarray, ...] = ()
 
     def bind_outputs(self) -> None:
         """Point the struct at the model's span and support output arrays."""
@@ -110,32 +153,50 @@ class BridgeKernel:
         if cap == self.capacity:
             return
         self.capacity = s.cap = cap
-        n = max(cap, 1)
-        self._scratch = [np.zeros(n, np.int64), np.zeros(n, np.int64)]
-        self._scratch += [np.zeros(6 * n), np.zeros(4 * n), np.zeros(6 * n), np.zeros(4 * n)]
-        s.elem_a, s.elem_b, s.bv_a, s.bl_a, s.bv_b, s.bl_b = (a.ctypes.data for a in self._scratch)
+        # each load's element, a hint for locating it at the next step (any start will do)
+        self._elements = [np.zeros(max(cap, 1), np.int64) for _ in range(2)]
+        for g, elements in zip(self.nodal, self._elements, strict=True):
+            g.elem = elements.ctypes.data
 
-    def bind(self, loads: np.ndarray, reads: tuple[np.ndarray, ...]) -> None:
-        """Remember the addresses of an FMU's arrays, stepped and read every step (an
-        address costs a microsecond to ask numpy for): ``loads`` (4, n); ``reads`` the
-        points x, y and the outputs w, dwdt, dwdx, v."""
-        self._bound_loads, self._loads_address = loads, loads.ctypes.data
-        self._bound_reads = reads
-        self._read_args = (reads[0].size, *(a.ctypes.data for a in reads))
+    def bind(
+        self, loads: np.ndarray, reads: tuple[np.ndarray, ...]
+    ) -> tuple[Callable[[float], None], Callable[[], None]]:
+        """(advance(dt), read()): ``advance`` on ``loads`` (4, n) and ``read`` of ``reads`` (the
+        points x, y and the outputs w, dwdt, dwdx, v), an FMU's arrays, stepped and read every
+        step: one C call of one argument each (arguments cost a microsecond apiece to convert).
+        The arrays must stay in place; the model's buffers must hold n loads (``reserve``)."""
+        x, y = reads[:2]
+        if loads.shape[0] != 4 or not loads.flags.c_contiguous or loads.dtype != float:
+            raise ValueError("Bridge kernel: loads must be a C-contiguous (4, n) float array")
+        if loads.shape[1] > self.capacity:
+            raise ValueError("Bridge kernel: reserve the loads' capacity before binding")
+        call = _Call(self._struct, loads.shape[1], loads.shape[1], loads.ctypes.data, 0.0,
+                     x.size, *(a.ctypes.data for a in reads))  # fmt: skip
+        keep = (call, loads, reads)  # the closures keep the struct and its arrays alive
+        ref = ctypes.addressof(call)
+        advance, read = self._call_advance, self._call_read
+
+        def step(dt: float) -> None:
+            if dt != call.dt:
+                if not (math.isfinite(dt) and dt > 0):
+                    raise ValueError(f"{COMPONENT}: step size dt = {dt!r} s must be > 0")
+                call.dt = dt
+            if advance(ref):
+                check_finite_inputs(keep[1])  # nothing changed: the step did not happen
+
+        def read_points() -> None:
+            read(ref)
+
+        return step, read_points
 
     def advance(self, loads: np.ndarray, dt: float) -> None:
         """``BridgeModel.advance_loads`` on ``loads`` (4, n <= capacity), C-contiguous."""
         n = loads.shape[1]
-        address = self._loads_address if loads is self._bound_loads else loads.ctypes.data
-        if self._advance(self._struct, n, address, n, dt):
+        if self._advance(self._struct, n, loads.ctypes.data, n, dt):
             check_finite_inputs(loads)  # nothing changed: the step did not happen
 
     def read(self, x: np.ndarray, y: np.ndarray, *out: np.ndarray) -> None:
         """``BridgeModel.read`` at points (x, y) into the arrays (w, dwdt, dwdx, v), all
         C-contiguous floats of one length."""
-        bound = self._bound_reads
-        if bound and x is bound[0] and y is bound[1] and all(map(operator.is_, out, bound[2:])):
-            self._read(self._struct, *self._read_args)
-            return
         self._read(self._struct, x.size, x.ctypes.data, y.ctypes.data,
                    *(o.ctypes.data for o in out))  # fmt: skip

@@ -24,6 +24,7 @@ w(x) + y * theta_x(x): a right-handed twist lifts the left (+y) edge.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -121,9 +122,10 @@ class BridgeModel:
         self.f, self.f_prev = np.zeros(n), np.zeros(n)
         self.clock = np.zeros(3)  # time (s), length of the last step (s), at rest (0/1)
         # x, y, Fz, Fy of the loads now and a step ago: two buffers (4, capacity), and
-        # index = (which buffer is now, loads in buffer 0, loads in buffer 1)
+        # index = (which buffer is now, loads in buffer 0, loads in buffer 1, content stamps
+        # of buffers 0 and 1: bumped at every write, so that the kernel knows what it keeps)
         self._buffers = np.zeros((2, 4, 0))
-        self._index = np.zeros(3, dtype=np.int64)
+        self._index = np.zeros(5, dtype=np.int64)
         # outputs of the last step, in place
         self.w_mid, self.v_mid = np.zeros(n_spans), np.zeros(n_spans)
         self.a_mid, self.w_mid_static = np.zeros(n_spans), np.zeros(n_spans)
@@ -243,6 +245,7 @@ class BridgeModel:
         now = 1 - self._index[0]
         self._buffers[now, :, :n] = loads
         self._index[0], self._index[1 + now] = now, n
+        self._index[3 + now] += 1
 
     def reserve(self, n: int) -> None:
         """Make the load buffers hold at least n loads, keeping what they hold."""
@@ -456,12 +459,24 @@ class BridgeModel:
             v += now[2] - modal_at(ops, op, q_static, "v")
         return w, dwdt, dwdx, v
 
-    def bind(self, loads: np.ndarray, reads: tuple[np.ndarray, ...]) -> None:
-        """Name the arrays an FMU passes to ``advance_loads`` (``loads``) and ``read_into``
-        (``reads`` = x, y, w, dwdt, dwdx, v) at every step, so the kernel keeps their
-        addresses; they must stay the same arrays."""
+    def bind(
+        self, loads: np.ndarray, reads: tuple[np.ndarray, ...]
+    ) -> tuple[Callable[[float], None], Callable[[], None]]:
+        """(advance(dt), read()) on arrays an FMU steps and reads at every step: ``advance``
+        is ``advance_loads(loads, dt)``, ``read`` is ``read_into(*reads)`` (``reads`` = x, y,
+        w, dwdt, dwdx, v). With the kernel, one C call each on the arrays' addresses, taken
+        here: they must stay the same arrays, in place."""
+        self.reserve(loads.shape[1])
         if self.kernel is not None:
-            self.kernel.bind(loads, reads)
+            return self.kernel.bind(loads, reads)
+
+        def advance(dt: float) -> None:
+            self.advance_loads(loads, dt)
+
+        def read() -> None:
+            self.read_into(*reads)
+
+        return advance, read
 
     def read_into(self, x: np.ndarray, y: np.ndarray, *out: np.ndarray) -> None:
         """``read`` at points (x, y) into (w, dwdt, dwdx, v): C-contiguous floats, one size."""

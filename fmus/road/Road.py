@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
@@ -49,18 +50,24 @@ class Road(VbiSlave):
         if n_lanes == 2:
             self.lane_y[:] = LANES
 
-        self.x = self.add_input_array("point[{}].x", n, "m", "Query point along the road")
-        self.y = self.add_input_array("point[{}].y", n, "m", "Lateral position of query point")
+        # x, y and r, drdx are the rows of one array each: a master's batch of all points'
+        # inputs (or outputs) moves in one slice
+        self._points = np.zeros((2, n))
+        self._surface = np.zeros((2, n))
+        self.x = self.add_input_array(
+            "point[{}].x", n, "m", "Query point along the road", storage=self._points[0]
+        )
+        self.y = self.add_input_array(
+            "point[{}].y", n, "m", "Lateral position of query point", storage=self._points[1]
+        )
         self.r = self.add_output_array(
-            "point[{}].r", n, "m", "Road elevation at the point, + up", depends_on=["x", "y"]
-        )
+            "point[{}].r", n, "m", "Road elevation at the point, + up", depends_on=["x", "y"],
+            storage=self._surface[0],
+        )  # fmt: skip
         self.drdx = self.add_output_array(
-            "point[{}].drdx",
-            n,
-            "1",
-            "Slope dr/dx of the road at the point",
-            depends_on=["x", "y"],
-        )
+            "point[{}].drdx", n, "1", "Slope dr/dx of the road at the point",
+            depends_on=["x", "y"], storage=self._surface[1],
+        )  # fmt: skip
         self.add_scalar("phi_n0", "output", 0.0, "phi(n0) of the profile, n0 = 1/(2 pi)", "m3")
         self.add_scalar("phi_n0_model", "output", 0.0, "phi(n0) before the cap phi_n0_max", "m3")
         self.add_scalar("IRI", "output", 0.0, "International Roughness Index", "m/km")

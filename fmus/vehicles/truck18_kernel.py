@@ -11,12 +11,14 @@ public path); ``bind`` gives the adapter one call struct over its own input and 
 from __future__ import annotations
 
 import ctypes
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from fmus.common import kernel as compiled
+from fmus.common.blas import single_thread
 from fmus.vehicles.contact import VehicleInputs
 from fmus.vehicles.kernel_call import BoundCall, address
 from fmus.vehicles.quarter_car_kernel import pack_inputs
@@ -33,6 +35,9 @@ N_INPUTS = 27
 #: t18_outputs: wheel x, y, Fz, Fy, Fx (4 each), body_z, body_y, body_roll, body_pitch,
 #: body_yaw, body_az, body_ay, s_amplitude, s_wavelength, s_phase, susp_ext (4), contact (4)
 N_OUTPUTS = 38
+#: the ratio of the propagators' geometric speed grid (``Truck18Model._propagators``)
+SPEED_GRID_RATIO = 1.05
+_LOG_GRID = math.log(SPEED_GRID_RATIO)
 
 
 class _Csr(ctypes.Structure):
@@ -72,6 +77,21 @@ class _Prop(ctypes.Structure):
                 *((name, _P) for name in ("phi0", "phi1", "phi2"))]  # fmt: skip
 
 
+def grid_key(dt: float, v: float, v_min: float) -> tuple[float, float, int] | None:
+    """(dt, the octave's lower end v_low, the speed-grid index) that the propagators of step
+    ``dt`` at speed ``v`` depend on, as ``Truck18Model.substeps`` and ``_propagators`` round v
+    (m/s); None when v lies within 1e-9 (relative) of a rounding boundary, where this float
+    math might round otherwise than the model's numpy (the model then decides)."""
+    if not math.isfinite(v):
+        return None
+    octave = math.log2(max(v, 1e-9))
+    grid = math.log(max(v, v_min) / v_min) / _LOG_GRID
+    low, index = math.floor(octave), math.floor(grid + 0.5)
+    if min(octave - low, low + 1 - octave, abs(grid + 0.5 - index)) < 1e-9 * (1 + abs(grid)):
+        return None
+    return dt, max(v_min, 2.0**low), index
+
+
 class Truck18Kernel:
     """The compiled ETD2 ``step`` of one model; ``available`` False (and ``reason``) without."""
 
@@ -108,19 +128,31 @@ class Truck18Kernel:
         s.susp_map = _csr(model.spring_map[:4], self._keep)
         self.prop = _Prop()
         self.dt = self.v = -1.0  # what the propagators are for (none yet)
+        self._key: tuple[float, float, int] | None = None  # and their grid_key
+        self._v_min = p.v_min
         self._props: dict[int, tuple[_Csr, list]] = {}  # the lower half of A in CSR, by id
         self._scratch = np.zeros(N_INPUTS)
         self._state = address(model._state)
         self._step = self.library.function("t18_step", [_P, _P, _P, _P, _D, _D], ctypes.c_int)
 
     def use(self, dt: float, v: float) -> None:
-        """Point the propagators at those of the step ``dt`` s at speed ``v`` m/s."""
+        """Point the propagators at those of the step ``dt`` s at speed ``v`` m/s.
+
+        They depend on v only through its octave (``Truck18Model.substeps``) and its point
+        on the speed grid (``_propagators``): while both stay, only ``v`` is noted (a fleet
+        calls this for every truck at every step, and its speed changes at every step).
+        """
         if dt == self.dt and v == self.v:
+            return
+        key = grid_key(dt, v, self._v_min)
+        if key is not None and key == self._key:
+            self.v = v
             return
         m = self.model
         n = m.substeps(dt, v)
         h = dt / n
-        a, phi0, phi1, phi2 = m._propagators(h, v)  # cached there, alive with the model
+        with single_thread():  # an expm on a new grid point: BLAS threads would spin after
+            a, phi0, phi1, phi2 = m._propagators(h, v)  # cached there, alive with the model
         low = self._props.get(id(a))
         if low is None or low[1][0] is not a:
             keep: list = [a]
@@ -128,7 +160,7 @@ class Truck18Kernel:
         p = self.prop
         p.dt, p.h, p.n, p.a_low = dt, h, n, low[0]
         p.phi0, p.phi1, p.phi2 = address(phi0), address(phi1), address(phi2)
-        self.dt, self.v = dt, v
+        self.dt, self.v, self._key = dt, v, key
 
     def step_inputs(self, inputs: VehicleInputs, dt: float) -> None:
         """``Truck18Model.step(dt, inputs)`` (ETD2) in C."""

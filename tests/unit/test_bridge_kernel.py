@@ -162,3 +162,50 @@ def test_a_non_finite_load_is_named_and_changes_nothing(compiled):
     after = m.get_state()
     for key, value in before.items():
         np.testing.assert_array_equal(after[key], value)
+
+
+@pytest.mark.parametrize("n_loads", [3, 60])
+def test_what_the_kernel_keeps_between_calls_follows_a_rollback(n_loads):
+    """The kernel keeps each load buffer's gather on the nodes and its static field (stamped
+    with the buffer's content): after get/set state, a read without a step, and steps on,
+    it reads what the numpy model reads."""
+    case = CASES["five spans"]
+    models = [BridgeModel.from_params(compiled=False, **case), BridgeModel.from_params(**case)]
+    x0, v, y, fz, fy = moving_loads(n_loads, models[0].length, seed=7)
+    saved = []
+    for m in models:
+        m.reset(x0, y, fz, fy)
+        for k in range(5):
+            m.advance(x0 + v * (k + 1) * 1e-3, y, fz, fy, 1e-3)
+        saved.append(m.get_state())
+        for k in range(5, 9):
+            m.advance(x0 + v * (k + 1) * 1e-3, y, fz * 1.2, fy, 1e-3)
+    reads = []
+    for m, state in zip(models, saved, strict=True):
+        m.set_state(state)
+        first = m.read(x0 + 0.3, y)  # no step since the rollback
+        m.advance(x0 + v * 6e-3, y, fz, fy, 1e-3)
+        reads.append((*first, *m.read(x0 + v * 6e-3, y)))
+    for got, ref in zip(reads[1], reads[0], strict=True):
+        np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+def test_the_bound_calls_step_and_read_as_the_model_does():
+    """``BridgeModel.bind`` (the FMU's calls on its own arrays) gives what advance_loads and
+    read_into give, compiled or not, as the loads come onto the deck."""
+    case = CASES["five spans"]
+    results = []
+    for compiled in (False, True):
+        m = BridgeModel.from_params(compiled=compiled, **case)
+        loads, reads = np.zeros((4, 5)), tuple(np.zeros(5) for _ in range(4))
+        advance, read = m.bind(loads, (loads[0], loads[1], *reads))
+        loads[1], loads[2], loads[3] = 0.9, 6e4, 300.0
+        out = []
+        for k in range(40):
+            loads[0] = np.linspace(-3.0, 2.0, 5) + 0.2 * k
+            advance(1e-3)
+            read()
+            out.append(np.concatenate([*reads, m.w_mid, m.Rz]))
+        results.append(np.array(out))
+    scale = np.abs(results[0]).max(axis=0) + 1e-30
+    assert (np.abs(results[1] - results[0]) / scale).max() < 1e-9

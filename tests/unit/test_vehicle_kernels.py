@@ -185,6 +185,38 @@ def test_truck18_kernel_steps_as_numpy_through_lift_off_and_sliding(v, mu, sway)
         assert sliding > 100, "the tyres should slide sideways for > 100 wheel-steps"
 
 
+def test_truck18_kernel_keeps_its_propagators_while_the_speed_stays_on_its_grid_point():
+    """``Truck18Kernel.use`` skips the model's rounding of v while ``grid_key`` says the
+    octave (sub-steps) and the speed-grid point (propagators) are the same: speeds with one
+    key must round to one sub-step count and one grid speed in the model, near the grid's
+    boundaries too (there the key is None and the model decides)."""
+    from fmus.vehicles.truck18_kernel import SPEED_GRID_RATIO, grid_key
+
+    model = Truck18Model(truck_params())
+    v_min = model.p.v_min
+    rng = np.random.default_rng(2)
+    edges = np.concatenate(
+        [2.0 ** np.arange(-2, 6), v_min * SPEED_GRID_RATIO ** (np.arange(80) + 0.5)]
+    )
+    speeds = np.concatenate([rng.uniform(0.0, 45.0, 4000), edges, edges * (1 + 1e-12),
+                             edges * (1 - 1e-12), [0.0, v_min]])  # fmt: skip
+    seen: dict = {}
+    for v in speeds.tolist():
+        key = grid_key(1e-3, v, v_min)
+        if key is None:
+            continue
+        rounded = (model.substeps(1e-3, v), Truck18Model._speed_grid(v, v_min, SPEED_GRID_RATIO))
+        assert seen.setdefault(key, rounded) == rounded, (v, key)
+    assert len(seen) > 50
+    # and the kernel follows: along a speed ramp, the propagators are those of the model
+    kernel = model.kernel
+    for v in np.linspace(3.0, 30.0, 3000).tolist():
+        kernel.use(1e-3, v)
+        n = model.substeps(1e-3, v)
+        a, phi0, *_ = model._propagators(1e-3 / n, v)
+        assert kernel.prop.n == n and kernel.prop.phi0 == phi0.ctypes.data
+
+
 def test_truck18_kernel_outputs_equal_the_numpy_adapter_path():
     """t18_forces against the numpy path (contact_points, contact_forces, accelerations,
     suspension extension, contact fractions), inputs carried over a step, and inactive."""
