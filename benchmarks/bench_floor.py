@@ -25,6 +25,9 @@ shared). Systems (the window measured is while the vehicles are on the deck):
   bridge_static;
 - a hundred trucks on the deck on the fleet path at 5 ms: Bridge with 400 slots, read.
 
+After the table, what our master's code adds to each single FMI call (``master_per_call``: our
+get, set and doStep against the raw function on the same arrays, on the Bridge's twin).
+
 Prints the table and writes benchmarks/results/floor.txt (and floor.json); asserts nothing.
 
     .venv/bin/python benchmarks/bench_floor.py [--steps 1000] [--repeats 5] [--only truck]
@@ -44,6 +47,8 @@ import time
 import types
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -354,7 +359,7 @@ def systems() -> list[tuple[str, Any, float, list[str]]]:
         ("sedan crossing, 1 ms (QuarterCar, Road 1 point, Bridge 1 slot)",
          convoy_system("sedan_crossing", [sedan], **crossing), 4.5,
          ["bridge.span[*].w_mid", *wheels]),
-        ("moving force on the 25 m beam, 1 ms (MovingLoad, Bridge 1 slot)",
+        ("moving force on the 25 m beam, 0.1 ms (MovingLoad, Bridge 1 slot)",
          fryba_system(0.5), 0.05, ["bridge.span[*].w_mid"]),
         ("ten trucks in convoy, 1 ms (Bridge 40 slots, read)",
          convoy_system("convoy10", convoy, stop=40.0, bridge_parameters=ssv("bridge_5span")),
@@ -397,6 +402,66 @@ def measure(label: str, builder: Any, start: float, record: list[str], args: Any
     return rows, best_master
 
 
+def master_per_call(repeats: int, number: int = 5000) -> list[tuple[str, float, float]]:
+    """What our master's code adds to each FMI call, on one twin (the Bridge's, 4 slots:
+    16 inputs, 16 slot outputs): [(call, raw s, through FmuInstance s)], least of repeats.
+
+    ``FmuInstance.get``/``set``/``do_step`` against the same raw function on the same
+    arrays; the set of changed values (the memcmp finds a difference, the values are copied
+    and sent) and of unchanged ones (skipped); and the master's per-instance work in its step
+    besides the calls (gathering an input batch from the shared array, the clock)."""
+    from orchestrator.build import build_fmu
+    from orchestrator.studies.catalogue import BRIDGE
+
+    real = build_fmu(REPO / BRIDGE, REPO / "build" / "bench-floor", {"n_slots": 4}).path
+    desc = FmuDescription(real)
+    twin = FmuInstance("twin", FmuDescription(twin_fmu(real)))
+    twin.setup(0.0, None)
+    twin.exit_initialization()
+    names_in = [f"slot[{k}].{f}" for f in ("x", "y", "Fz", "Fy") for k in range(1, 5)]
+    names_out = [f"slot[{k}].{f}" for f in ("w", "dwdt", "dwdx", "v") for k in range(1, 5)]
+    vr = [desc.variables[n].value_reference for n in names_in]
+    b_in = Batch("Real", vr)
+    b_out = Batch("Real", [desc.variables[n].value_reference for n in names_out])
+    raw, c = twin._raw, twin._component
+    set_raw, get_raw, step_raw = raw.set["Real"], raw.get["Real"], raw.do_step
+    shared, gather = np.zeros(64), np.arange(16)
+    values = b_in.values
+
+    def changed() -> None:
+        values[0] += 1.0
+        twin.set(b_in, time=0.0)
+
+    def skipped() -> None:
+        twin.set(b_in, time=0.0)
+
+    def per_instance() -> None:  # _fast_step's work around one instance's calls
+        started = time.perf_counter()
+        shared.take(gather, out=values)
+        float(time.perf_counter() - started)
+
+    cases = [
+        ("get 16 Real", lambda: get_raw(c, b_out.vr_address, 16, b_out.address),
+         lambda: twin.get(b_out, 0.0)),
+        ("set 16 Real, changed", lambda: set_raw(c, b_in.vr_address, 16, b_in.address), changed),
+        ("set 16 Real, unchanged (skipped)", lambda: None, skipped),
+        ("doStep", lambda: step_raw(c, 0.0, 1e-3, 1), lambda: twin.do_step(0.0, 1e-3)),
+        ("per instance and step: gather + clock", lambda: None, per_instance),
+    ]  # fmt: skip
+    rows = []
+    for label, bare, ours in cases:
+        best = [float("inf"), float("inf")]
+        for _ in range(repeats):
+            for k, func in enumerate((bare, ours)):
+                t0 = time.process_time()
+                for _ in range(number):
+                    func()
+                best[k] = min(best[k], (time.process_time() - t0) / number)
+        rows.append((label, best[0], best[1]))
+    twin.terminate_and_free()
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1000, help="steps of ours per repeat")
@@ -436,6 +501,11 @@ def main() -> None:
     worst = max(results, key=lambda r: r["ours_s"] / r["floor_s"])
     lines += ["", f"largest ratio: {worst['ours_s'] / worst['floor_s']:.2f} "
               f"({worst['instance']} in {worst['system']})"]  # fmt: skip
+    lines += ["", "what our master adds to each call (orchestrator/fmu.py, master.py), on the "
+              "Bridge twin (4 slots): CPU us per call", "",
+              f"{'call':<42} {'raw':>8} {'master':>8} {'added':>8}"]  # fmt: skip
+    for label, bare, ours in master_per_call(args.repeats):
+        lines.append(f"{label:<42} {bare * 1e6:8.2f} {ours * 1e6:8.2f} {(ours - bare) * 1e6:8.2f}")
     print()
     publish(lines, OUT if not args.only else OUT.with_name("floor_only.txt"))
     if not args.only:
