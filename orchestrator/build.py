@@ -15,14 +15,25 @@ model name, unique across fmus/). Its FMU carries, under resources/:
 - ``build_info.json``: the content hash of all of the above, which decides whether a rebuild
   is needed;
 - ``requirements.txt``: the packages the Python code needs on a host (``pythonfmu deploy``).
+
+pythonfmu reads the FMU's variables by importing the adapter; that import runs in a child
+Python process, so that the modules it loads are the staged files of this build, never
+modules an earlier build (or the host program) left imported in this process. The finished
+FMU is copied beside its target under a temporary name and renamed onto it: whatever the file
+systems of the staging and the target folders, a reader of the target sees the old FMU or
+the whole new one.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
+import secrets
 import shutil
+import subprocess
+import sys
 import tempfile
 import warnings
 import zipfile
@@ -145,8 +156,6 @@ def build_fmu(
     force : bool
         Rebuild even if the hash matches.
     """
-    from pythonfmu.builder import FmuBuilder
-
     source_py = Path(source_py).resolve()
     if not source_py.is_file():
         raise VbiError(f"{source_py}: FMU source not found")
@@ -175,18 +184,80 @@ def build_fmu(
         project_files = [stage / p for p in ("fmus", "structure.json", "requirements.txt")]
         project_files.append(stage / "build_info.json")
         partial = Path(tmp) / target.name
-        try:
-            FmuBuilder.build_FMU(
-                stage / source_py.name,
-                dest=partial,
-                project_files=project_files,
-                canGetAndSetFMUstate=True,
-            )
-        except Exception as exc:  # pythonfmu raises bare Exceptions from the user's module
-            raise VbiError(f"{source_py}: FMU build failed: {exc}") from exc
+        _pythonfmu_build(source_py, stage / source_py.name, partial, project_files)
         add_c_host_shim(partial)
-        shutil.move(partial, target)  # a half-written FMU never sits at the target path
+        _place(partial, target)  # a half-written FMU never sits at the target path
     return BuildResult(target, True, digest)
+
+
+#: run by ``_pythonfmu_build`` in a child process: pythonfmu's build, its error on one line
+_BUILDER = """
+import json, sys
+from pythonfmu.builder import FmuBuilder
+args = json.loads(sys.argv[1])
+try:
+    FmuBuilder.build_FMU(args["script"], dest=args["dest"],
+                         project_files=args["project_files"], canGetAndSetFMUstate=True)
+except Exception as exc:
+    print("vbi-build-error: " + (" ".join(str(exc).split()) or type(exc).__name__),
+          file=sys.stderr)
+    sys.exit(3)
+"""
+
+
+def _pythonfmu_build(source_py: Path, script: Path, dest: Path, project_files: list[Path]) -> None:
+    """pythonfmu's FmuBuilder on the staged ``script``, in a fresh Python process.
+
+    In this process, a second build of an adapter would import what the first left in
+    ``sys.modules`` (the ``fmus`` modules of a staging folder since deleted) and describe the
+    FMU by stale code.
+    """
+    args = {
+        "script": str(script),
+        "dest": str(dest),
+        "project_files": [str(f) for f in project_files],
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", _BUILDER, json.dumps(args)],
+        cwd=script.parent,
+        capture_output=True,
+        text=True,
+    )
+    if done.returncode != 0:
+        lines = done.stderr.strip().splitlines()
+        said = [
+            ln[len("vbi-build-error: ") :] for ln in lines if ln.startswith("vbi-build-error: ")
+        ]
+        reason = said[-1] if said else (lines[-1] if lines else f"exit status {done.returncode}")
+        raise VbiError(f"{source_py}: FMU build failed: {reason}")
+
+
+def _place(built: Path, target: Path) -> None:
+    """Put ``built`` at ``target`` in one rename: copied beside it first (the staging folder
+    may be on another file system, where a move copies into the target in place).
+
+    Copies left by a build that was killed are removed (their process is gone).
+    """
+    for stray in target.parent.glob(f".{target.name}.*.part"):
+        pid = stray.name[len(target.name) + 2 :].split("-")[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            stray.unlink(missing_ok=True)
+    beside = target.with_name(f".{target.name}.{os.getpid()}-{secrets.token_hex(4)}.part")
+    try:
+        shutil.copyfile(built, beside)
+        os.replace(beside, target)
+    finally:
+        beside.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _compile_kernel(source: Path, target: Path) -> None:

@@ -13,6 +13,8 @@ the file, the component, the variable and the value:
   inputs they are fed by (the FMUs' ModelStructure dependencies), which a fixed-step master
   can only break by lagging one value. Outputs whose dependencies an FMU does not declare are
   not held against it (FMI reads that as "may depend": the master orders them as feed-through).
+  With fixed-point iteration (``--iterations N``) the master resolves such a loop: every pass
+  of the repeated step re-evaluates the feed-through outputs, until they settle.
 """
 
 from __future__ import annotations
@@ -34,11 +36,14 @@ def check_with_fmus(
     system: System,
     descriptions: Mapping[str, Any],
     overrides: Mapping[tuple[str, str], Any] | None = None,
+    loops_iterated: bool = False,
 ) -> None:
     """Raise VbiError for the first connector, value or loop the FMUs contradict.
 
     ``descriptions`` maps component names to ``orchestrator.fmu.FmuDescription``;
-    ``overrides`` are the ``--set`` values, {(instance, variable): text}.
+    ``overrides`` are the ``--set`` values, {(instance, variable): text};
+    ``loops_iterated``: the master iterates every step to a fixed point, which resolves an
+    algebraic loop (not an error then).
     """
     where = str(system.source or f"system {system.name!r}")
     for name, comp in system.components.items():
@@ -48,10 +53,11 @@ def check_with_fmus(
         desc = descriptions.get(inst)
         variable = desc.variables.get(var) if desc is not None else None
         if variable is not None:  # unknown names: the master says which exist
-            problem = _value_problem(text, variable.type)
+            problem = _problem(text, variable)
             if problem:
                 raise VbiError(f"--set {inst}.{var}={text}: {problem}")
-    _check_algebraic_loops(system, descriptions, where)
+    if not loops_iterated:
+        _check_algebraic_loops(system, descriptions, where)
 
 
 def _check_connectors(comp: Component, desc: Any, where: str) -> None:
@@ -78,9 +84,19 @@ def _check_values(comp: Component, desc: Any) -> None:
         where = f"{origin + ': ' if origin else ''}component {comp.name!r}: parameter {var!r}"
         if variable is None:
             raise VbiError(f"{where} = {value!r}: {desc.path.name} has no variable {var!r}")
-        problem = _value_problem(value, variable.type)
+        problem = _problem(value, variable)
         if problem:
             raise VbiError(f"{where} = {value!r}: {problem}")
+
+
+def _problem(value: Any, variable: Any) -> str | None:
+    """Why ``value`` cannot be given to ``variable`` (an Enumeration also takes the names of
+    its items); None if it can."""
+    problem = _value_problem(variable.enumeration_value(value), variable.type)
+    if problem and variable.items:
+        items = ", ".join(f"{n} ({v})" for n, v in variable.items.items())
+        return f"{value!r} is not an item of the Enumeration {variable.name} ({items})"
+    return problem
 
 
 def _value_problem(value: Any, vtype: str) -> str | None:
@@ -115,6 +131,8 @@ def _value_problem(value: Any, vtype: str) -> str | None:
     elif vtype == "Boolean":
         if not isinstance(value, bool) and value not in (0, 1):
             return "not a Boolean value (true/false/1/0)"
+    elif vtype == "String" and not isinstance(value, str):
+        return f"a {type(value).__name__} value for a String variable"
     return None
 
 
@@ -143,7 +161,8 @@ def _check_algebraic_loops(system: System, descriptions: Mapping[str, Any], wher
         raise VbiError(
             f"{where}: algebraic loop between direct feed-through FMUs: {shown} (each output "
             "depends on the input before it within the same step; break it with an FMU that "
-            "holds its output over a step)"
+            "holds its output over a step, or resolve it by fixed-point iteration, "
+            "--iterations N)"
         )
 
 

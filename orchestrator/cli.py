@@ -166,8 +166,13 @@ def run_system(
     previous run's, including after a failure in the co-simulation (its partial results and a
     failed manifest). A run that fails before recording its first row leaves an earlier run in
     ``out`` as it was; so does a run that cannot write its files (a full disk).
+
+    The manifest's ``status`` is "ok" (stop reached), "terminated" (an FMU ended the
+    simulation: ``terminated`` says which and when; not an error), "discarded" (an FMU
+    refused a step), "failed" or "interrupted".
     """
     from orchestrator.compose import ensure_fmus
+    from orchestrator.fmu import StepDiscarded
     from orchestrator.interrupt import Interrupted, check, deferred_signals
     from orchestrator.master import CoSimulation, MasterOptions, parse_assignment
     from orchestrator.record import Recorder, RunFolder, file_hash, write_manifest
@@ -241,8 +246,14 @@ def run_system(
                 manifest["seconds_per_instance"] = {n: round(s, 6) for n, s in sim.seconds.items()}
                 if bar is not None:
                     bar.close()
-        manifest.update(status="ok", steps=stats["steps"])
+        manifest.update(status=stats["status"], steps=stats["steps"])
+        for key in ("terminated", "warnings", "unconverged_steps"):
+            if stats[key]:
+                manifest[key] = stats[key]
         return manifest
+    except StepDiscarded as exc:
+        manifest.update(status="discarded", error=str(exc))
+        raise
     except VbiError as exc:
         manifest["error"] = str(exc)
         raise
@@ -294,9 +305,16 @@ def _run_run(args: argparse.Namespace) -> int:
     )
     simulated = manifest["time_reached"] - manifest["options"]["start"]
     wall = manifest["wall_time_s"]
+    ended = manifest.get("terminated")
     print(
         f"{manifest['steps']} steps ({simulated:g} s simulated) in {wall:.2f} s "
         f"({simulated / wall:.3g}x real time) -> {out}"
+        + (
+            f"; component '{ended['instance']}' ended the simulation at "
+            f"t={ended['last_successful_time']:g} s"
+            if ended
+            else ""
+        )
     )
     return 0
 

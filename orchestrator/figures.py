@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -29,14 +30,18 @@ def plot_run(run_dir: Path, variables: list[str] | None = None, out: Path | None
         raise VbiError(f"{csv}: not a results table: {' '.join(str(exc).split())}") from None
     if "time" not in data.columns:
         raise VbiError(f"{csv}: not a results table: no 'time' column")
-    for column in data.columns:
-        if not pd.api.types.is_numeric_dtype(data[column]):
-            bad = data[column][pd.to_numeric(data[column], errors="coerce").isna()].iloc[0]
-            raise VbiError(f"{csv}: column {column!r} holds {bad!r}, not a number")
-    names = variables or [c for c in data.columns if c != "time"]
+    texts = _string_variables(Path(run_dir))
+    names = variables or [c for c in data.columns if c != "time" and c not in texts]
     missing = [n for n in names if n not in data.columns]
     if missing:
         raise VbiError(f"{csv}: no recorded variable {missing[0]!r}")
+    asked = sorted(texts & set(names))
+    if asked:
+        raise VbiError(f"{csv}: {asked[0]!r} is a String variable, not plotted")
+    for column in ["time", *names]:
+        if not pd.api.types.is_numeric_dtype(data[column]):
+            bad = data[column][pd.to_numeric(data[column], errors="coerce").isna()].iloc[0]
+            raise VbiError(f"{csv}: column {column!r} holds {bad!r}, not a number")
     out = Path(out) if out else Path(run_dir) / "plot.png"
     fig, ax = plt.subplots(figsize=(8, 4.5))
     kind = out.suffix[1:].lower() or "png"
@@ -60,3 +65,12 @@ def plot_run(run_dir: Path, variables: list[str] | None = None, out: Path | None
         partial.unlink(missing_ok=True)
         plt.close(fig)
     return out
+
+
+def _string_variables(run_dir: Path) -> set[str]:
+    """The recorded String variables of a run (its summary.json says; none if it cannot)."""
+    try:
+        summary = json.loads((run_dir / "summary.json").read_text())
+        return {n for n, v in summary["variables"].items() if v.get("type") == "String"}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return set()

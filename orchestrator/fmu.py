@@ -5,8 +5,15 @@ references of a list of variables of one type and the numpy array their values l
 own, or a slice of a larger array the master shares between instances), prepared once, so the
 master's per-step get/set is one raw FMI call per type: the FMU's C functions called through
 ctypes on those addresses, without fmpy's Python wrappers, and a set is skipped when the values
-have not changed since the last one. Log messages of the FMU are collected per instance, so
-that an error names what the FMU itself said.
+have not changed since the last one. ``TextBatch`` does the same for String variables (their
+values are Python strings, copied out of the FMU at each get). Log messages of the FMU are
+collected per instance, so that an error names what the FMU itself said.
+
+What the master does with each FMI status a call returns (docs/master.md has the table):
+fmi2OK and fmi2Warning go on; fmi2Discard from doStep ends the run cleanly when the FMU says
+it terminated the simulation (``FmuTerminated``) and is ``StepDiscarded`` otherwise; fmi2Error,
+fmi2Fatal and fmi2Pending stop the run with a ``VbiError``. After fmi2Error an instance is only
+freed (not terminated), after fmi2Fatal no function of its FMU is called again.
 """
 
 from __future__ import annotations
@@ -14,9 +21,11 @@ from __future__ import annotations
 import atexit
 import ctypes
 import shutil
+import tempfile
 import zipfile
+import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +33,43 @@ import numpy as np
 from fmpy import extract, platform, read_model_description, supported_platforms
 from fmpy.fmi1 import FMICallException
 
-from orchestrator.errors import VbiError
+from orchestrator.errors import VbiError, describe_os_error
 
 TYPES = ("Real", "Integer", "Boolean", "String")
 _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+_DISCARD, _ERROR, _FATAL, _PENDING = 2, 3, 4, 5
+_TERMINATED, _LAST_SUCCESSFUL_TIME = 3, 2  # fmi2StatusKind: fmi2Terminated, fmi2LastSuccessfulTime
+#: numpy type of the values of each variable type (String: Python str objects)
+DTYPES: dict[str, Any] = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32,
+                          "String": object}  # fmt: skip
+
+
+class FmuTerminated(Exception):
+    """An FMU ended the simulation: its doStep returned fmi2Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) said true.
+
+    Not an error: the master ends the run cleanly. ``time`` is where the refused step began,
+    ``last_successful_time`` what the FMU reports it reached (fmi2LastSuccessfulTime; ``time``
+    when it cannot say), ``message`` what it logged.
+    """
+
+    def __init__(self, instance: str, time: float, last_successful_time: float, message: str):
+        super().__init__(
+            f"instance '{instance}' ended the simulation at t={last_successful_time:g} s"
+            + (f": {message}" if message else "")
+        )
+        self.instance = instance
+        self.time = time
+        self.last_successful_time = last_successful_time
+        self.message = message
+
+
+class StepDiscarded(VbiError):
+    """doStep returned fmi2Discard without ending the simulation: the step was not taken.
+
+    Not a failure of the FMU (it may be able to go on with a shorter step); a fixed-step master
+    cannot, so the run stops here.
+    """
 
 
 @dataclass(frozen=True)
@@ -42,6 +84,14 @@ class Variable:
     unit: str | None
     start: Any
     description: str
+    #: an Enumeration's items, {name: value}; empty for every other type
+    items: dict[str, int] = field(default_factory=dict)
+
+    def enumeration_value(self, value: Any) -> Any:
+        """An Enumeration's item name as its value (``"high"`` -> 2); anything else as given."""
+        if self.items and isinstance(value, str) and value.strip() in self.items:
+            return self.items[value.strip()]
+        return value
 
 
 def _variable_type(v: Any) -> str:
@@ -86,6 +136,9 @@ class FmuDescription:
         self.fmi_version = md.fmiVersion
         self.model_identifier = md.coSimulation.modelIdentifier
         self.can_get_set_state = bool(getattr(md.coSimulation, "canGetAndSetFMUstate", False))
+        self.variable_step = bool(
+            getattr(md.coSimulation, "canHandleVariableCommunicationStepSize", False)
+        )
         unit_of = {}
         self.variables: dict[str, Variable] = {}
         for v in md.modelVariables:
@@ -93,6 +146,9 @@ class FmuDescription:
             if unit is None and getattr(v, "declaredType", None) is not None:
                 unit = getattr(v.declaredType, "unit", None)
             unit_of[v.name] = unit
+            items = {}
+            if v.type == "Enumeration" and getattr(v, "declaredType", None) is not None:
+                items = {i.name: int(i.value) for i in getattr(v.declaredType, "items", [])}
             self.variables[v.name] = Variable(
                 v.name,
                 v.valueReference,
@@ -102,8 +158,11 @@ class FmuDescription:
                 unit,
                 v.start,
                 v.description or "",
+                items,
             )
         self.feedthrough_outputs = _feedthrough_outputs(md)
+        #: an instance returned fmi2Fatal: no function of this FMU may be called again
+        self.fatal = False
 
     def variable(self, name: str, where: str = "") -> Variable:
         """The variable called ``name``, or a VbiError naming the FMU and the variable."""
@@ -168,12 +227,25 @@ _EXTRACTED: dict[tuple[Path, float], Path] = {}
 
 
 def _extracted(path: Path) -> Path:
-    """One extraction per FMU file (and modification time) per process, removed at exit."""
+    """One extraction per FMU file (and modification time) per process, removed at exit.
+
+    An archive that cannot be unpacked (a damaged member, a full disk) is a VbiError naming
+    the FMU file and the reason; what was unpacked of it is removed.
+    """
     key = (Path(path).resolve(), Path(path).stat().st_mtime)
     if key not in _EXTRACTED:
         if not _EXTRACTED:
             atexit.register(lambda: [shutil.rmtree(d, True) for d in _EXTRACTED.values()])
-        _EXTRACTED[key] = Path(extract(str(path)))
+        folder: Path | None = None
+        try:
+            folder = Path(tempfile.mkdtemp(prefix="vbi_fmu_"))
+            extract(str(path), unzipdir=str(folder))
+        except (OSError, zipfile.BadZipFile, zlib.error, EOFError, ValueError) as exc:
+            if folder is not None:
+                shutil.rmtree(folder, ignore_errors=True)
+            reason = describe_os_error(exc) if isinstance(exc, OSError) else str(exc)
+            raise VbiError(f"{path}: cannot unpack the FMU: {reason}") from exc
+        _EXTRACTED[key] = folder
     return _EXTRACTED[key]
 
 
@@ -260,6 +332,66 @@ class Batch:
         self._sent = None
 
 
+class TextBatch:
+    """Value references of String variables, with the array of Python strings they land in.
+
+    As ``Batch``, but ``values`` is a numpy array of ``str`` objects, and ``buffer`` the
+    ``fmi2String`` (char pointer) array of the FMI call: a get copies the FMU's strings out of
+    it (their memory is the FMU's, valid only until its next call), a set encodes ``values``
+    into it (UTF-8). A set of the same strings as the last one is skipped.
+    """
+
+    type = "String"
+
+    def __init__(self, vrs: list[int], values: np.ndarray | None = None) -> None:
+        self.n = len(vrs)
+        self.key = tuple(int(v) for v in vrs)
+        self._vr = np.array(vrs, dtype=np.uint32)
+        if values is None:
+            values = np.full(self.n, "", dtype=object)
+        if values.dtype != object or values.shape != (self.n,):
+            raise ValueError(f"TextBatch values must be ({self.n},) object")
+        self.values = values
+        self.vr = (ctypes.c_uint * self.n).from_address(self._vr.ctypes.data) if self.n else None
+        self.buffer = (ctypes.c_char_p * max(self.n, 1))()
+        self.vr_address = self._vr.ctypes.data
+        self.address = ctypes.addressof(self.buffer)
+        self._sent: list[str] | None = None
+
+    def unchanged(self) -> bool:
+        """Whether ``values`` equal those of the last call (and remember them if not)."""
+        now = self.values.tolist()
+        if now == self._sent:
+            return True
+        self._sent = now
+        return False
+
+    def forget_sent(self) -> None:
+        """The next ``unchanged`` is False (after the FMU's state was set back)."""
+        self._sent = None
+
+    def encode(self) -> None:
+        """Put ``values`` into ``buffer`` as UTF-8 (the array keeps the bytes alive)."""
+        for k, text in enumerate(self.values):
+            self.buffer[k] = str(text).encode("utf-8")
+
+    def decode(self) -> None:
+        """Copy the strings ``buffer`` points at into ``values`` (a null pointer is '')."""
+        for k in range(self.n):
+            raw = self.buffer[k]
+            self.values[k] = raw.decode("utf-8", "replace") if raw is not None else ""
+
+
+AnyBatch = Batch | TextBatch
+
+
+def new_batch(vtype: str, vrs: list[int], values: np.ndarray | None = None) -> AnyBatch:
+    """The batch for variables of type ``vtype``: a ``TextBatch`` for String, else a ``Batch``."""
+    if vtype == "String":
+        return TextBatch(vrs, values)
+    return Batch(vtype, vrs, values)
+
+
 _memcmp = ctypes.CDLL(None).memcmp
 _memcmp.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
 _memcmp.restype = ctypes.c_int
@@ -282,21 +414,21 @@ class _RawFmi2:
             return f
 
         self.do_step = function("fmi2DoStep", [p, c_double, c_double, c_int])
-        self.get = {t: function(f"fmi2Get{t}", [p, p, size, p]) for t in Batch._CTYPES}
-        self.set = {t: function(f"fmi2Set{t}", [p, p, size, p]) for t in Batch._CTYPES}
+        self.get = {t: function(f"fmi2Get{t}", [p, p, size, p]) for t in TYPES}
+        self.set = {t: function(f"fmi2Set{t}", [p, p, size, p]) for t in TYPES}
 
 
 def make_batches(
     description: FmuDescription, names: list[str], where: str
-) -> dict[str, tuple[Batch, list[int]]]:
-    """Group ``names`` by type into Batches; returns {type: (batch, positions in names)}."""
+) -> dict[str, tuple[AnyBatch, list[int]]]:
+    """Group ``names`` by type into batches; returns {type: (batch, positions in names)}."""
     by_type: dict[str, tuple[list[int], list[int]]] = {}
     for pos, name in enumerate(names):
         var = description.variable(name, where)
         vrs, positions = by_type.setdefault(var.type, ([], []))
         vrs.append(var.value_reference)
         positions.append(pos)
-    return {t: (Batch(t, vrs), pos) for t, (vrs, pos) in by_type.items()}
+    return {t: (new_batch(t, vrs), pos) for t, (vrs, pos) in by_type.items()}
 
 
 class FmuInstance:
@@ -369,6 +501,7 @@ class FmuInstance:
             self._raw = None
         self._fmi3 = description.fmi_version == "3.0"
         self._seen = 0  # messages already looked at for errors after a get
+        self.worst = 0  # worst status returned: after ERROR only free, after FATAL nothing
 
     # ------------------------------------------------------------------ logging and errors
     def _collect(self, status: int, text: str) -> None:
@@ -391,6 +524,7 @@ class FmuInstance:
         try:
             return func(*args, **kw)
         except (FMICallException, Exception) as exc:
+            self._returned(getattr(exc, "status", _ERROR))
             said = self.last_error()
             at = f" at t={time:g} s" if time is not None else ""
             detail = said or str(exc)
@@ -436,14 +570,65 @@ class FmuInstance:
         else:
             status = self._raw.do_step(self._component, time, step, 1)
             if status > 1:  # fmi2Warning (1) goes on; the FMU's log says what it warned of
+                if status == _DISCARD:
+                    self._discarded(time, step)
+                if status == _PENDING:
+                    self.worst = _ERROR  # an asynchronous step we did not ask for: cancel, free
+                    raise VbiError(
+                        f"instance '{self.name}': doStep at t={time:g} s returned fmi2Pending "
+                        "(an asynchronous step), but the master steps synchronously"
+                    )
                 self._failed("doStep", status, time)
+
+    def _discarded(self, time: float, step: float) -> None:
+        """doStep returned fmi2Discard: raise FmuTerminated if the FMU ended the simulation,
+        else StepDiscarded (the step was not taken).
+
+        A discard that comes with an error the FMU logged last is a failure: pythonfmu
+        answers a failed step (do_step returned False) with fmi2Discard and fmi2Terminated
+        true, and our adapters log why they failed before.
+        """
+        if self.messages and self.messages[-1][0] in ("ERROR", "FATAL"):
+            self._failed("doStep", _DISCARD, time)
+        said = self._last_message("DISCARD")
+        try:
+            terminated = self.fmu.getBooleanStatus(_TERMINATED)
+        except Exception:  # an FMU that cannot tell did not terminate
+            terminated = False
+        if terminated:
+            try:
+                reached = float(self.fmu.getRealStatus(_LAST_SUCCESSFUL_TIME))
+            except Exception:  # cannot tell: nothing of the step was done
+                reached = time
+            raise FmuTerminated(self.name, time, reached, said)
+        raise StepDiscarded(
+            f"instance '{self.name}': discarded the step from t={time:g} s to "
+            f"{time + step:g} s (fmi2Discard: the step was not taken, and the FMU did not end "
+            "the simulation; a fixed-step master cannot take a shorter one)"
+            + (f": {said}" if said else "")
+        )
+
+    def _returned(self, status: int) -> None:
+        """Remember a call's status >= fmi2Error: what may be called afterwards depends on it."""
+        self.worst = max(self.worst, status)
+        if status == _FATAL:
+            self.description.fatal = True
+
+    def _last_message(self, status: str) -> str:
+        """The FMU's last message logged with ``status``, or ''."""
+        for logged, msg in reversed(self.messages):
+            if logged == status:
+                return msg
+        return ""
 
     def _failed(self, what: str, status: int, time: float | None) -> None:
         """Raise the VbiError of an FMI call that returned ``status``."""
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        self._returned(status)
+        label = "fmi2" + (_STATUS[status].title() if 0 <= status < len(_STATUS) else str(status))
         said = self.last_error()
         at = f" at t={time:g} s" if time is not None else ""
-        raise VbiError(f"instance '{self.name}': {what} failed{at}: {said or 'fmi2' + label}")
+        said = f" ({label}): {said}" if said else f": {label}"
+        raise VbiError(f"instance '{self.name}': {what} failed{at}{said}")
 
     def terminate_and_free(self) -> None:
         """Terminate and free the instance; never raises (used while cleaning up an error).
@@ -455,7 +640,14 @@ class FmuInstance:
         if self.fmu is None:
             return
         free = self.fmu.fmi3FreeInstance if self._fmi3 else self.fmu.fmi2FreeInstance
-        for func in (self.fmu.terminate, lambda: free(self.fmu.component)):
+        calls = [self.fmu.terminate, lambda: free(self.fmu.component)]
+        # FMI 2.0, 2.1.3: after fmi2Error only fmi2FreeInstance (or fmi2Reset) may be called;
+        # after fmi2Fatal no function of any instance of the FMU (the instance is left as is)
+        if self.description.fatal:
+            calls = []
+        elif self.worst >= _ERROR:
+            calls = calls[1:]
+        for func in calls:
             try:
                 func()
             except Exception:
@@ -465,9 +657,60 @@ class FmuInstance:
         self.fmu = None
 
     # ------------------------------------------------------------------ values
-    def batch(self, names: list[str], where: str = "") -> dict[str, tuple[Batch, list[int]]]:
-        """Group ``names`` by type into Batches; returns {type: (batch, positions in names)}."""
+    def batch(self, names: list[str], where: str = "") -> dict[str, tuple[AnyBatch, list[int]]]:
+        """Group ``names`` by type into batches; returns {type: (batch, positions in names)}."""
         return make_batches(self.description, names, where or self.name)
+
+    def reader(self, batch: AnyBatch) -> Callable[..., np.ndarray]:
+        """The method that reads ``batch``: ``get`` (numbers) or ``get_text`` (strings).
+
+        The master binds it once per batch, so that a system without String variables pays
+        nothing per step for them.
+        """
+        return self.get_text if isinstance(batch, TextBatch) else self.get
+
+    def writer(self, batch: AnyBatch) -> Callable[..., None]:
+        """The method that writes ``batch``: ``set`` (numbers) or ``set_text`` (strings)."""
+        return self.set_text if isinstance(batch, TextBatch) else self.set
+
+    def get_text(self, batch: TextBatch, time: float | None = None) -> np.ndarray:
+        """Read String variables into ``batch.values`` (copies of the FMU's strings)."""
+        if batch.n:
+            if self._fmi3:
+                vrs = list(batch.key)
+                batch.values[:] = self._call("get String", self.fmu.getString, vrs, time=time)
+                return batch.values
+            status = self._raw.get["String"](
+                self._component, batch.vr_address, batch.n, batch.address
+            )
+            if status > 1:
+                self._failed("get String", status, time)
+            batch.decode()
+        return batch.values
+
+    def set_text(
+        self, batch: TextBatch, values: np.ndarray | None = None, time: float | None = None
+    ) -> None:
+        """Write String variables (``values``, or ``batch.values``); repeats are skipped."""
+        if values is not None:
+            batch.values[:] = values
+        if batch.n and not batch.unchanged():
+            if self._fmi3:
+                texts = [str(v) for v in batch.values]
+                self._call("set String", self.fmu.setString, list(batch.key), texts, time=time)
+                return
+            batch.encode()
+            status = self._raw.set["String"](
+                self._component, batch.vr_address, batch.n, batch.address
+            )
+            if status > 1:
+                batch.forget_sent()
+                self._failed("set String", status, time)
+
+    def warnings(self) -> tuple[int, str]:
+        """How many warnings the FMU logged, and the last one ('' if none)."""
+        logged = [m for s, m in self.messages if s == "WARNING"]
+        return len(logged), (logged[-1] if logged else "")
 
     def get(self, batch: Batch, time: float | None = None) -> np.ndarray:
         """Read the batch's variables into ``batch.values`` (and return that array)."""
@@ -527,8 +770,10 @@ class FmuInstance:
         )  # fmt: skip
 
     def set_start_value(self, name: str, value: Any, where: str = "") -> None:
-        """Set a parameter or start value by name, converting to the variable's type."""
+        """Set a parameter or start value by name, converting to the variable's type (an
+        Enumeration takes an item's name or its value)."""
         var = self.description.variable(name, where or self.name)
+        value = var.enumeration_value(value)
         try:
             if self._fmi3:
                 converted = {"Real": float, "Integer": int, "Boolean": _to_bool, "String": str}
@@ -627,6 +872,9 @@ class FmuInstance:
         self._call("set FMU state", setter, state)
 
     def free_state(self, state: Any) -> None:
+        """Free a saved state (not after fmi2Error: freeing the instance frees it then)."""
+        if self.fmu is None or self.worst >= _ERROR or self.description.fatal:
+            return
         freer = self.fmu.freeFMUState if self._fmi3 else self.fmu.freeFMUstate
         self._call("free FMU state", freer, state)
 

@@ -14,13 +14,22 @@ from __future__ import annotations
 import importlib
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from orchestrator.errors import VbiError
-from orchestrator.fmu import Batch, FmuDescription, _extracted, _to_bool, make_batches
+from orchestrator.fmu import (
+    AnyBatch,
+    Batch,
+    FmuDescription,
+    TextBatch,
+    _extracted,
+    _to_bool,
+    make_batches,
+)
 
 #: the methods a slave needs beyond pythonfmu's (fmus/common/slave.py has them)
 _NEEDED = ("get_into", "set_from", "_get_fmu_state", "_set_fmu_state")
@@ -112,8 +121,37 @@ class InProcessInstance:
             self.slave = None
 
     # ------------------------------------------------------------------ values
-    def batch(self, names: list[str], where: str = "") -> dict[str, tuple[Batch, list[int]]]:
+    def batch(self, names: list[str], where: str = "") -> dict[str, tuple[AnyBatch, list[int]]]:
         return make_batches(self.description, names, where or self.name)
+
+    def reader(self, batch: AnyBatch) -> Callable[..., np.ndarray]:
+        """``get`` for numbers, ``get_text`` for strings (as ``FmuInstance.reader``)."""
+        return self.get_text if isinstance(batch, TextBatch) else self.get
+
+    def writer(self, batch: AnyBatch) -> Callable[..., None]:
+        """``set`` for numbers, ``set_text`` for strings (as ``FmuInstance.writer``)."""
+        return self.set_text if isinstance(batch, TextBatch) else self.set
+
+    def get_text(self, batch: TextBatch, time: float | None = None) -> np.ndarray:
+        if batch.n:
+            batch.values[:] = [str(v) for v in self.slave.get_string(list(batch.key))]
+            if self.slave.log_queue and self.last_error():
+                raise self._failed("get String", time)
+        return batch.values
+
+    def set_text(
+        self, batch: TextBatch, values: np.ndarray | None = None, time: float | None = None
+    ) -> None:
+        if values is not None:
+            batch.values[:] = values
+        if batch.n and not batch.unchanged():
+            self.slave.set_string(list(batch.key), [str(v) for v in batch.values])
+
+    def warnings(self) -> tuple[int, str]:
+        """How many warnings the slave logged, and the last one ('' if none)."""
+        self._drain()
+        logged = [m for s, m in self.messages if s == "WARNING"]
+        return len(logged), (logged[-1] if logged else "")
 
     def get(self, batch: Batch, time: float | None = None) -> np.ndarray:
         if batch.n:
@@ -133,7 +171,7 @@ class InProcessInstance:
     def set_start_value(self, name: str, value: Any, where: str = "") -> None:
         var = self.description.variable(name, where or self.name)
         try:
-            converted = _CONVERT[var.type](value)
+            converted = _CONVERT[var.type](var.enumeration_value(value))
         except (TypeError, ValueError) as exc:
             raise VbiError(
                 f"{where or self.name}: value {value!r} for {self.name}.{name} is not a "

@@ -19,7 +19,14 @@ error orders):
   the coupling values change by less than ``tolerance`` (relative). Needs canGetAndSetFMUstate.
 
 Values are exchanged through numpy views of ctypes buffers prepared once (``orchestrator.fmu``):
-one FMI get and one set per FMU and type per step.
+one FMI get and one set per FMU and type per step. Every FMI type is exchanged, recorded and
+settable: Real, Integer, Boolean, String, and Enumeration (as its Integer value).
+
+**Time.** The run steps from start to stop by whole steps; when stop is not a whole number of
+steps from start, a last shorter step lands on stop exactly (as fmpy's ``simulate_fmu`` does),
+which every FMU must allow (canHandleVariableCommunicationStepSize), else the run is refused
+before it starts. An FMU that ends the simulation (fmi2Discard with fmi2Terminated) ends the
+run cleanly (status "terminated"); docs/master.md has what happens with every FMI status.
 """
 
 from __future__ import annotations
@@ -36,7 +43,16 @@ import numpy as np
 
 from orchestrator.checks import check_with_fmus
 from orchestrator.errors import VbiError
-from orchestrator.fmu import Batch, FmuDescription, FmuInstance
+from orchestrator.fmu import (
+    DTYPES,
+    AnyBatch,
+    FmuDescription,
+    FmuInstance,
+    FmuTerminated,
+    StepDiscarded,
+    TextBatch,
+    new_batch,
+)
 from orchestrator.inprocess import InProcessInstance, in_process_capable
 from orchestrator.ssp import System, check_system
 
@@ -45,6 +61,8 @@ EXTRAPOLATIONS = ("none", "linear")
 ENGINES = ("fmi", "in-process")
 #: rows of a recording block: samples are copied into one array and handed on per block
 BLOCK_ROWS = 1024
+#: a stop time within this fraction of a step of a whole number of steps is that number
+STEP_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -82,6 +100,19 @@ class MasterOptions:
         if self.engine not in ENGINES:
             raise VbiError(f"{where}: engine {self.engine!r} is not one of {ENGINES}")
 
+    def schedule(self) -> tuple[int, float]:
+        """(whole steps from start to stop, length of a last shorter step or 0.0).
+
+        ``--stop 0.0015 --step 0.001`` is one whole step and a last one of 0.0005 s; a stop
+        within ``STEP_TOLERANCE`` of a step of a whole number of steps is that number.
+        """
+        ratio = (self.stop - self.start) / self.step
+        whole = round(ratio)
+        if abs(ratio - whole) <= STEP_TOLERANCE:
+            return int(whole), 0.0
+        whole = math.floor(ratio)
+        return int(whole), self.stop - (self.start + whole * self.step)
+
 
 class _Node:
     """One instance in the schedule: its batches and where its inputs come from.
@@ -90,15 +121,19 @@ class _Node:
     of that type (``CoSimulation.shared``); ``inputs[type]`` its connected inputs, gathered
     from the shared array at positions ``gather[type]``, then scaled by ``factor`` and
     shifted by ``offset`` (Real only; None when every connection is the identity).
-    ``fresh[type]`` marks the inputs whose source comes earlier in the order.
+    ``fresh[type]`` marks the inputs whose source comes earlier in the order. ``get[type]``
+    and ``put[type]`` are the instance's methods that read its outputs and write its inputs of
+    that type (``instance.reader``/``writer``: one for numbers, one for strings).
     """
 
     def __init__(self, name: str, instance: Any) -> None:
         self.name = name
         self.instance = instance
-        self.outputs: dict[str, Batch] = {}
+        self.outputs: dict[str, AnyBatch] = {}
         self.out_names: dict[str, list[str]] = {}
-        self.inputs: dict[str, Batch] = {}
+        self.inputs: dict[str, AnyBatch] = {}
+        self.get: dict[str, Callable[..., Any]] = {}
+        self.put: dict[str, Callable[..., Any]] = {}
         self.gather: dict[str, np.ndarray] = {}
         self.fresh: dict[str, np.ndarray] = {}
         self.factor: np.ndarray | None = None
@@ -144,10 +179,12 @@ class CoSimulation:
         self.time = options.start
         self.descriptions = self._load_descriptions()
         check_system(system)
-        check_with_fmus(system, self.descriptions, overrides)
+        check_with_fmus(system, self.descriptions, overrides, loops_iterated=options.iterations > 0)
         self._check_connections()
         self.overrides = dict(overrides or {})
         self._check_overrides()
+        self._check_last_step()
+        self.h = options.step  # the step being taken: options.step but for a last shorter one
         self.order = self.step_order()
         self.nodes: dict[str, _Node] = {}
         self.shared: dict[str, np.ndarray] = {}  # every coupling output, one array per type
@@ -157,6 +194,10 @@ class CoSimulation:
         self._history = False
         self._fast = False
         self.steps_done = 0
+        self.unconverged = 0  # iterated steps that ran out of iterations before the tolerance
+        #: how the run ended: "ok", "terminated" (an FMU ended it), or "failed"
+        self.status = "not run"
+        self.terminated: dict[str, Any] | None = None  # who ended the run, and when
 
     # ------------------------------------------------------------------ checks
     def _load_descriptions(self) -> dict[str, FmuDescription]:
@@ -198,6 +239,12 @@ class CoSimulation:
                 raise VbiError(
                     f"{self.where}: connection {label}: type {src.type} -> {dst.type} mismatch"
                 )
+            if src.type != "Real" and (c.factor != 1.0 or c.offset != 0.0):
+                raise VbiError(
+                    f"{self.where}: connection {label}: a linear transformation (factor "
+                    f"{c.factor:g}, offset {c.offset:g}) applies to Real connections only, "
+                    f"not {src.type}"
+                )
             if src.unit and dst.unit and src.unit != dst.unit and c.factor == 1.0:
                 raise VbiError(
                     f"{self.where}: connection {label}: unit {src.unit} -> {dst.unit} mismatch"
@@ -216,6 +263,24 @@ class CoSimulation:
                             "no start value"
                         )
 
+    def _check_last_step(self) -> None:
+        """A last shorter step (stop not a whole number of steps) needs every FMU to allow it."""
+        whole, last = self.options.schedule()
+        if not last:
+            return
+        fixed = [n for n, d in self.descriptions.items() if not d.variable_step]
+        if fixed:
+            o = self.options
+            name = fixed[0]
+            raise VbiError(
+                f"{self.where}: stop time {o.stop:g} s is not a whole number of steps of "
+                f"{o.step:g} s from {o.start:g} s ({last:.6g} s more than {whole}), and component "
+                f"'{name}' "
+                f"({self.descriptions[name].path.name}) cannot take a shorter last step "
+                "(canHandleVariableCommunicationStepSize is false): stop at "
+                f"{o.start + whole * o.step:g} or {o.start + (whole + 1) * o.step:g} s"
+            )
+
     def _check_overrides(self) -> None:
         for (inst, var), value in self.overrides.items():
             if inst not in self.descriptions:
@@ -228,7 +293,7 @@ class CoSimulation:
                 raise VbiError(f"--set {inst}.{var}: {var} is a {v.causality}, not settable")
             if v.type in ("Real", "Integer"):
                 try:
-                    float(value)
+                    float(v.enumeration_value(value))
                 except (TypeError, ValueError):
                     raise VbiError(
                         f"--set {inst}.{var}={value}: {value!r} is not a number ({v.type})"
@@ -278,10 +343,17 @@ class CoSimulation:
 
     # ------------------------------------------------------------------ set-up
     def _new_instance(self, name: str) -> Any:
+        """An instance of component ``name``; an FMU that cannot be unpacked or instantiated
+        is one line naming the system and the component."""
         description = self.descriptions[name]
-        if self.options.engine == "in-process" and in_process_capable(description):
-            return InProcessInstance(name, description)
-        return FmuInstance(name, description)
+        try:
+            if self.options.engine == "in-process" and in_process_capable(description):
+                return InProcessInstance(name, description)
+            return FmuInstance(name, description)
+        except VbiError as exc:
+            if str(exc).startswith(f"instance '{name}'"):
+                raise
+            raise VbiError(f"{self.where}: component '{name}': {exc}") from exc
 
     def instantiate(self, recorded: list[tuple[str, str]] | None = None) -> None:
         """Instantiate every FMU, apply parameters, initialise, and wire the batches."""
@@ -327,12 +399,15 @@ class CoSimulation:
         position: dict[tuple[str, str], tuple[str, int]] = {}  # (node, output) -> (type, index)
         for vtype, entries in per_type.items():
             total = sum(len(vrs) for _, vrs, _ in entries)
-            shared = np.zeros(total, dtype=Batch._DTYPES[vtype])
+            shared = np.zeros(total, dtype=DTYPES[vtype])
+            if vtype == "String":
+                shared[:] = ""
             self.shared[vtype] = shared
             at = 0
             for name, vrs, names in entries:
                 node = self.nodes[name]
-                node.outputs[vtype] = Batch(vtype, vrs, shared[at : at + len(vrs)])
+                node.outputs[vtype] = new_batch(vtype, vrs, shared[at : at + len(vrs)])
+                node.get[vtype] = node.instance.reader(node.outputs[vtype])
                 node.out_names[vtype] = names
                 for k, var in enumerate(names):
                     position[(name, var)] = (vtype, at + k)
@@ -347,12 +422,13 @@ class CoSimulation:
                 key=lambda c: desc.variables[c.end_connector].value_reference,
             )
             node.sources = {c.start_element for c in inputs}
-            for vtype in Batch._DTYPES:
+            for vtype in DTYPES:
                 conns = [c for c in inputs if desc.variables[c.end_connector].type == vtype]
                 if not conns:
                     continue
                 vrs = [desc.variables[c.end_connector].value_reference for c in conns]
-                node.inputs[vtype] = Batch(vtype, vrs)
+                node.inputs[vtype] = new_batch(vtype, vrs)
+                node.put[vtype] = node.instance.writer(node.inputs[vtype])
                 node.gather[vtype] = np.array(
                     [position[(c.start_element, c.start_connector)][1] for c in conns]
                 )
@@ -368,8 +444,8 @@ class CoSimulation:
             self._shared_prev = {t: a.copy() for t, a in self.shared.items()}
 
     def _read_outputs(self, node: _Node, at: float) -> None:
-        for batch in node.outputs.values():
-            node.instance.get(batch, at)
+        for vtype, batch in node.outputs.items():
+            node.get[vtype](batch, at)
 
     def _check_finite(self, at: float) -> None:
         """A non-finite coupling output stops the run, naming it (one sum finds any)."""
@@ -385,15 +461,20 @@ class CoSimulation:
                 )
 
     def _initial_exchange(self) -> None:
-        """Outputs at t0, then two passes of set-inputs / read-outputs to settle feed-through."""
+        """Outputs at t0, then two passes of set-inputs / read-outputs to settle feed-through
+        (with fixed-point iteration, up to ``iterations`` more, until the values settle)."""
         t0 = self.options.start
         for node in self.nodes.values():
             self._read_outputs(node, t0)
         self._check_finite(t0)
-        for _ in range(2):
+        for k in range(2 + self.options.iterations):
+            before, texts = self._coupling_vector(), self._coupling_texts()
             for node in self.nodes.values():
                 self._set_inputs(node, "latest", t0)
                 self._read_outputs(node, t0)
+            after = self._coupling_vector()
+            if k >= 1 and texts == self._coupling_texts() and self._settled(before, after):
+                break
         self._check_finite(t0)
         if self._history:
             for vtype, values in self.shared.items():
@@ -420,7 +501,7 @@ class CoSimulation:
                 if node.factor is not None:
                     values *= node.factor
                     values += node.offset
-            node.instance.set(batch, time=time)
+            node.put[vtype](batch, time=time)
 
     def _extrapolate(self, node: _Node, at: str, all_fresh: bool) -> None:
         """Replace the gathered Real inputs by their mid-point (or end) values."""
@@ -430,10 +511,11 @@ class CoSimulation:
         if self.options.algorithm == "jacobi" and not all_fresh:
             fresh = np.zeros(len(idx), bool)
         latest = batch.values
+        ratio = self.h / self.options.step  # 1 but for a last shorter step
         if at == "mid":
-            guess = np.where(fresh, 0.5 * (latest + y_t), y_t + 0.5 * (y_t - y_prev))
+            guess = np.where(fresh, 0.5 * (latest + y_t), y_t + 0.5 * ratio * (y_t - y_prev))
         else:
-            guess = np.where(fresh, latest, y_t + (y_t - y_prev))
+            guess = np.where(fresh, latest, y_t + ratio * (y_t - y_prev))
         batch.values[:] = guess
 
     def _pass(self, all_fresh: bool) -> None:
@@ -442,7 +524,7 @@ class CoSimulation:
         After its step, a direct feed-through FMU is given its inputs at t+h and its outputs
         are read again, so that what it passes on belongs to t+h and not to the held value.
         """
-        t, h = self.time, self.options.step
+        t, h = self.time, self.h
         end = t + h
         if self.options.algorithm == "gauss-seidel":
             stepped: set[str] = set()
@@ -471,7 +553,7 @@ class CoSimulation:
         an FMU that holds its inputs to first order (our vehicles) that the value at t is the
         value at t+h.
         """
-        end = self.time + self.options.step
+        end = self.time + self.h
         if node.feedthrough and node.inputs:
             if self._history or all_fresh or node.sources <= stepped:
                 self._set_inputs(node, "end", end, all_fresh)
@@ -486,11 +568,33 @@ class CoSimulation:
         else:
             self._iterated_step()
         if self._history:
-            for vtype, values in self.shared.items():
-                self._shared_prev[vtype][:] = self._shared_t[vtype]
-                self._shared_t[vtype][:] = values
+            self._shift_history()
         self.steps_done += 1
         self.time = self.options.start + self.steps_done * self.options.step
+
+    def step_to(self, end: float) -> None:
+        """Advance every FMU from ``self.time`` to ``end`` in one step (a last shorter step:
+        ``end - self.time`` need not be the options' step)."""
+        self.h = end - self.time
+        try:
+            if self._fast:
+                self._fast_step()
+            elif self.options.iterations == 0:
+                self._pass(all_fresh=False)
+            else:
+                self._iterated_step()
+        finally:
+            self.h = self.options.step
+        if self._history:
+            self._shift_history()
+        self.steps_done += 1
+        self.time = end
+
+    def _shift_history(self) -> None:
+        """The outputs at t become those at t - h, the new ones those at t (extrapolation)."""
+        for vtype, values in self.shared.items():
+            self._shared_prev[vtype][:] = self._shared_t[vtype]
+            self._shared_t[vtype][:] = values
 
     def _fast_step(self) -> None:
         """``_pass`` for plain Gauss–Seidel, flattened: the same calls, fewer Python frames.
@@ -498,28 +602,27 @@ class CoSimulation:
         The wall time spent on each instance (its inputs gathered and set, its step, its
         outputs read) adds up in ``self.seconds``.
         """
-        t, h = self.time, self.options.step
+        t, h = self.time, self.h
         end = t + h
         clock, seconds = wallclock.perf_counter, self.seconds
         for node, inputs, factor, offset, settle, outputs in self._program:
             started = clock()
-            instance = node.instance
-            for source, gather, batch in inputs:
+            for source, gather, batch, put in inputs:
                 source.take(gather, out=batch.values)
                 if factor is not None and batch.type == "Real":
                     batch.values *= factor
                     batch.values += offset
-                instance.set(batch, time=t)
-            instance.do_step(t, h)
+                put(batch, time=t)
+            node.instance.do_step(t, h)
             if settle:
-                for source, gather, batch in inputs:
+                for source, gather, batch, put in inputs:
                     source.take(gather, out=batch.values)
                     if factor is not None and batch.type == "Real":
                         batch.values *= factor
                         batch.values += offset
-                    instance.set(batch, time=end)
-            for batch in outputs:
-                instance.get(batch, end)
+                    put(batch, time=end)
+            for get, batch in outputs:
+                get(batch, end)
             seconds[node.name] += clock() - started
         if not math.isfinite(self._real_sum()):
             self._check_finite(end)
@@ -537,11 +640,15 @@ class CoSimulation:
         for node in self._sequence:
             before.add(node.name)
             settle = node.feedthrough and bool(node.inputs) and node.sources <= before
-            inputs = [(self.shared[t], node.gather[t], b) for t, b in node.inputs.items()]
-            outputs = list(node.outputs.values())
+            inputs = [
+                (self.shared[t], node.gather[t], b, node.put[t]) for t, b in node.inputs.items()
+            ]
+            outputs = [(node.get[t], b) for t, b in node.outputs.items()]
             self._program.append((node, inputs, node.factor, node.offset, settle, outputs))
 
     def _iterated_step(self) -> None:
+        """Repeat the step from the saved states until the coupling values settle (at most
+        ``iterations`` times more; a step that does not settle counts in ``unconverged``)."""
         for name in self.nodes:
             if not self.descriptions[name].can_get_set_state:
                 raise VbiError(
@@ -551,26 +658,35 @@ class CoSimulation:
         try:
             self._pass(all_fresh=False)
             for _ in range(self.options.iterations):
-                before = self._coupling_vector()
+                before, texts = self._coupling_vector(), self._coupling_texts()
                 for n, node in self.nodes.items():
                     node.instance.set_state(states[n])
                     for batch in node.inputs.values():
                         batch.forget_sent()  # the state holds the inputs of t
                 self._pass(all_fresh=True)
                 after = self._coupling_vector()
-                scale = 1.0 + np.abs(after)
-                if (
-                    before.size == 0
-                    or np.max(np.abs(after - before) / scale) < self.options.tolerance
-                ):
+                if texts == self._coupling_texts() and self._settled(before, after):
                     break
+            else:
+                self.unconverged += 1
         finally:
             for n, node in self.nodes.items():
                 node.instance.free_state(states[n])
 
+    def _settled(self, before: np.ndarray, after: np.ndarray) -> bool:
+        """Whether the coupling values changed by less than the tolerance (relative)."""
+        if before.size == 0:
+            return True
+        return bool(np.max(np.abs(after - before) / (1.0 + np.abs(after))) < self.options.tolerance)
+
     def _coupling_vector(self) -> np.ndarray:
-        parts = [a.astype(float) for a in self.shared.values()]
+        """Every numeric coupling output, as floats (Integer and Boolean too)."""
+        parts = [a.astype(float) for t, a in self.shared.items() if t != "String"]
         return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _coupling_texts(self) -> list[str]:
+        """Every String coupling output."""
+        return self.shared["String"].tolist() if "String" in self.shared else []
 
     # ------------------------------------------------------------------ run
     def run(
@@ -583,32 +699,60 @@ class CoSimulation:
         """Instantiate, step to stop, record, close. Returns run statistics.
 
         ``record`` is a list of glob patterns over ``instance.variable`` names; ``recorder``
-        receives ``start(names, units)``, ``samples(times, values)`` (a block of rows) and
-        ``close(status)``.
+        receives ``start(names, units, types)``, ``samples(times, values)`` (a block of rows)
+        and ``close(status)``. The run takes the whole steps from start to stop and, when stop
+        is not a whole number of steps away, a last shorter one that lands on it. Rows are
+        recorded every ``output_interval`` (a whole number of steps; default every step) and
+        at the end.
+
+        An FMU that ends the simulation (``FmuTerminated``) ends the run cleanly with status
+        "terminated": the rows stop at the last communication point every FMU reached; a
+        system of that FMU alone gets a last row at the time the FMU reports it reached, as
+        fmpy's ``simulate_fmu`` records it.
         """
         started = wallclock.perf_counter()
         recorded = self.match(record or [])
+        every = output_steps(output_interval, self.options.step, self.where)
+        whole, last = self.options.schedule()
+        n_steps = whole + (last > 0)
         self.instantiate()
-        n_steps = int(round((self.options.stop - self.options.start) / self.options.step))
-        every = 1
-        if output_interval:
-            every = max(1, int(round(output_interval / self.options.step)))
         status = "failed"
         block = _Block(self, recorded, recorder) if recorder is not None else None
         try:
             if block is not None:
-                units = [self.descriptions[i].variables[v].unit for i, v in recorded]
-                recorder.start([f"{i}.{v}" for i, v in recorded], units)
+                variables = [self.descriptions[i].variables[v] for i, v in recorded]
+                recorder.start(
+                    [f"{i}.{v}" for i, v in recorded],
+                    [var.unit for var in variables],
+                    [var.type for var in variables],
+                )
                 block.sample()
-            step = self.step
-            for k in range(1, n_steps + 1):
-                step()
-                if block is not None and (k % every == 0 or k == n_steps):
-                    block.sample()
-                if progress is not None and (k % 200 == 0 or k == n_steps):
+            try:
+                step = self.step
+                for k in range(1, whole + 1):
+                    step()
+                    if block is not None and (k % every == 0 or k == n_steps):
+                        block.sample()
+                    if progress is not None and (k % 200 == 0 or k == n_steps):
+                        progress(self.time)
+                if last:
+                    self.step_to(self.options.stop)
+                    if block is not None:
+                        block.sample()
+                    if progress is not None:
+                        progress(self.time)
+                status = "ok"
+            except FmuTerminated as ended:
+                status = "terminated"
+                self._ended(ended, block)
+                if progress is not None:
                     progress(self.time)
-            status = "ok"
+            except StepDiscarded:
+                status = "discarded"
+                raise
         finally:
+            self.status = status
+            warned = self._warnings()
             try:
                 if block is not None:
                     block.flush()  # what was sampled before a failure is kept
@@ -620,8 +764,39 @@ class CoSimulation:
             "steps": self.steps_done,
             "wall_time_s": wallclock.perf_counter() - started,
             "status": status,
+            "time_reached": self.time,
+            "terminated": self.terminated,
+            "unconverged_steps": self.unconverged,
+            "warnings": warned,
             "seconds_per_instance": dict(self.seconds),
         }
+
+    def _ended(self, ended: FmuTerminated, block: _Block | None) -> None:
+        """An FMU ended the simulation in the step from ``self.time``: note who and when.
+
+        The other FMUs of the system are at the start or at the end of that step (Gauss–Seidel
+        order): no row holds them all at the FMU's last successful time, so the rows end at
+        ``self.time``, unless the FMU is the system's only one.
+        """
+        self.terminated = {
+            "instance": ended.instance,
+            "step_from": ended.time,
+            "last_successful_time": ended.last_successful_time,
+            "message": ended.message,
+        }
+        if len(self.nodes) == 1 and ended.last_successful_time > self.time:
+            self.time = ended.last_successful_time
+            if block is not None:
+                block.sample()
+
+    def _warnings(self) -> dict[str, dict[str, Any]]:
+        """{instance: {"count", "last"}} of the instances that logged warnings."""
+        found = {}
+        for name, node in self.nodes.items():
+            count, last = node.instance.warnings()
+            if count:
+                found[name] = {"count": count, "last": last}
+        return found
 
     def match(self, patterns: list[str]) -> list[tuple[str, str]]:
         """(instance, variable) pairs whose ``instance.variable`` matches any pattern.
@@ -636,7 +811,7 @@ class CoSimulation:
                 (i, v)
                 for i in self.order
                 for v, var in self.descriptions[i].variables.items()
-                if var.type in ("Real", "Integer", "Boolean") and regex.match(f"{i}.{v}")
+                if regex.match(f"{i}.{v}")
             ]
             if not hits:
                 raise VbiError(f"--record {pattern!r}: matches no variable of {self.where}")
@@ -659,35 +834,42 @@ class _Block:
 
     One batch per instance and type reads the recorded variables (one FMI call each per
     sample) into a row of ``values``; the columns of a batch are next to each other, and put
-    in the order of the recorded names when the block is handed to the recorder.
+    in the order of the recorded names when the block is handed to the recorder. ``values``
+    holds floats (Integer and Boolean values are exact in them), or Python objects when a
+    String variable is recorded.
     """
 
     def __init__(self, sim: CoSimulation, recorded: list[tuple[str, str]], recorder: Any) -> None:
         self.sim = sim
         self.recorder = recorder
-        self.readers: list[tuple[Any, Batch, int, int]] = []
+        self.readers: list[tuple[Any, AnyBatch, int, int]] = []  # (instance, batch, columns)
+        self._reads: list[tuple[Callable[..., np.ndarray], str, AnyBatch, int, int]] = []
         columns: list[int] = []
+        texts = False
         for name in sim.order:
             idx = [k for k, (i, _) in enumerate(recorded) if i == name]
             if not idx:
                 continue
             names = [recorded[k][1] for k in idx]
-            for _vtype, (batch, pos) in sim.nodes[name].instance.batch(names).items():
+            instance = sim.nodes[name].instance
+            for _vtype, (batch, pos) in instance.batch(names).items():
                 start = len(columns)
                 columns.extend(idx[p] for p in pos)
-                self.readers.append((sim.nodes[name].instance, batch, start, len(columns)))
+                texts = texts or isinstance(batch, TextBatch)
+                self.readers.append((instance, batch, start, len(columns)))
+                self._reads.append((instance.reader(batch), name, batch, start, len(columns)))
         self.order = np.argsort(np.array(columns, dtype=int))  # block column of each name
-        self.values = np.empty((BLOCK_ROWS, len(columns)))
+        self.values = np.empty((BLOCK_ROWS, len(columns)), dtype=object if texts else float)
         self.times = np.empty(BLOCK_ROWS)
         self.rows = 0
 
     def sample(self) -> None:
         row, time, clock = self.rows, self.sim.time, wallclock.perf_counter
         values, seconds = self.values[row], self.sim.seconds
-        for instance, batch, start, stop in self.readers:
+        for get, name, batch, start, stop in self._reads:
             started = clock()
-            values[start:stop] = instance.get(batch, time)
-            seconds[instance.name] += clock() - started
+            values[start:stop] = get(batch, time)
+            seconds[name] += clock() - started
         self.times[row] = time
         self.rows = row + 1
         if self.rows == BLOCK_ROWS:
@@ -697,6 +879,26 @@ class _Block:
         if self.rows:
             self.recorder.samples(self.times[: self.rows], self.values[: self.rows, self.order])
             self.rows = 0
+
+
+def output_steps(interval: float | None, step: float, where: str = "") -> int:
+    """The steps between two recorded rows for an output interval (None: every step).
+
+    VbiError for an interval that is not a positive whole number of steps: the rows are the
+    communication points, nothing is interpolated between them.
+    """
+    if interval is None:
+        return 1
+    label = f"--output-interval {interval!r}"
+    if not (math.isfinite(interval) and interval > 0):
+        raise VbiError(f"{label}: must be a positive time in s")
+    every = round(interval / step)
+    if every < 1 or abs(interval / step - every) > STEP_TOLERANCE:
+        raise VbiError(
+            f"{label}: must be a whole number of steps of {step:g} s"
+            + (f" ({where})" if where else "")
+        )
+    return int(every)
 
 
 def _strongly_connected(names: list[str], edges: set[tuple[str, str]]) -> list[list[str]]:

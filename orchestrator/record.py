@@ -3,8 +3,11 @@
 Rows stream to disk in blocks (CSV and Parquet written from one Arrow table per row group, by
 pyarrow's C++ writers: the numbers are formatted in C, not in Python), so memory stays bounded
 however long the run. The columns are handed to Arrow as raw buffers, which keeps pandas
-(that ``pyarrow.array`` would import, a second or so) out of the process. ``summary.json``
-keeps, per variable, the max and min and the times they occur. ``manifest.json`` records what
+(that ``pyarrow.array`` would import, a second or so) out of the process. Each column has its
+variable's type: float64 (Real), int32 (Integer, Enumeration), bool (Boolean) and string
+(String) in Parquet; in the CSV, Booleans are ``true``/``false`` and strings are quoted.
+``summary.json`` keeps, per variable, its type and the max and min and the times they occur
+(the last value, for a String). ``manifest.json`` records what
 is needed to reproduce the run and is written even when the run fails (``write_manifest`` is
 called from a ``finally``).
 
@@ -61,6 +64,11 @@ class Recorder:
         self.row_group = row_group
         self.names: list[str] = []
         self.units: list[str | None] = []
+        self.types: list[str] = []
+        self._numeric: list[int] = []  # columns that are numbers (not String)
+        self._texts: list[int] = []  # String columns
+        self._last_texts: list[str] = []
+        self._broken = False  # a write failed: the files are not written to again
         self._rows: list[np.ndarray] = []  # buffered 2-D blocks, not yet in the Parquet file
         self._times: list[np.ndarray] = []
         self._buffered = 0
@@ -74,18 +82,28 @@ class Recorder:
         self._t_max: np.ndarray | None = None
         self._t_min: np.ndarray | None = None
 
-    def start(self, names: list[str], units: list[str | None]) -> None:
-        """Open the files and write the header."""
+    def start(
+        self, names: list[str], units: list[str | None], types: list[str] | None = None
+    ) -> None:
+        """Open the files and write the header; ``types`` are the variables' FMI types
+        (Real, Integer, Boolean, String; default all Real)."""
         import pyarrow as pa
 
         self.names, self.units = list(names), list(units)
+        self.types = list(types) if types is not None else ["Real"] * len(self.names)
+        self._texts = [j for j, t in enumerate(self.types) if t == "String"]
+        self._numeric = [j for j, t in enumerate(self.types) if t != "String"]
+        self._last_texts = [""] * len(self._texts)
         self._csv = open(self.out_dir / "results.csv", "wb")
         header = io.StringIO()
         csv.writer(header, lineterminator="\n").writerow(["time"] + self.names)
         self._csv.write(header.getvalue().encode())
         self._writer = True
-        self._schema = pa.schema([("time", pa.float64())] + [(n, pa.float64()) for n in names])
-        n = len(names)
+        self._schema = pa.schema(
+            [("time", pa.float64())]
+            + [(n, _arrow_type(t)) for n, t in zip(self.names, self.types, strict=True)]
+        )
+        n = len(self._numeric)
         self._max = np.full(n, -np.inf)
         self._min = np.full(n, np.inf)
         self._t_max = np.zeros(n)
@@ -93,26 +111,35 @@ class Recorder:
 
     def sample(self, time: float, values: np.ndarray) -> None:
         """Append one row (values in the order of ``names``)."""
-        self.samples(np.array([time], dtype=float), np.asarray(values, dtype=float)[None, :])
+        row = np.asarray(values, dtype=object if self._texts else float)
+        self.samples(np.array([time], dtype=float), row[None, :])
 
     def samples(self, times: np.ndarray, values: np.ndarray) -> None:
         """Append a block of rows: ``values[i]`` (in the order of ``names``) at ``times[i]``.
 
+        ``values`` is a float array, or an object array when a String variable is recorded.
         The files and the summary are the same as from calling ``sample`` row by row.
         """
         times = np.asarray(times, dtype=float).reshape(-1)
-        block = np.asarray(values, dtype=float).reshape(len(times), len(self.names))
+        shape = (len(times), len(self.names))
+        if self._texts:
+            block = np.asarray(values, dtype=object).reshape(shape)
+            numbers = block[:, self._numeric].astype(float)
+            if len(times):
+                self._last_texts = [str(v) for v in block[-1, self._texts]]
+        else:
+            block = numbers = np.asarray(values, dtype=float).reshape(shape)
         if not len(times):
             return
         # first time of the extreme, as row by row (NaN never is one)
-        high = np.where(np.isnan(block), -np.inf, block)
+        high = np.where(np.isnan(numbers), -np.inf, numbers)
         at = np.argmax(high, axis=0)
-        best = high[at, np.arange(block.shape[1])]
+        best = high[at, np.arange(numbers.shape[1])]
         up = best > self._max
         self._max[up], self._t_max[up] = best[up], times[at[up]]
-        low = np.where(np.isnan(block), np.inf, block)
+        low = np.where(np.isnan(numbers), np.inf, numbers)
         at = np.argmin(low, axis=0)
-        best = low[at, np.arange(block.shape[1])]
+        best = low[at, np.arange(numbers.shape[1])]
         down = best < self._min
         self._min[down], self._t_min[down] = best[down], times[at[down]]
         self._times.append(times)
@@ -129,24 +156,34 @@ class Recorder:
         import pyarrow.csv as pa_csv
         import pyarrow.parquet as pq
 
-        if not self._buffered:
+        if not self._buffered or self._broken:
             return
         times, block = np.concatenate(self._times), np.vstack(self._rows)
         n = len(times) // self.row_group * self.row_group if whole_groups else len(times)
-        for lo in range(0, n, self.row_group):
-            hi = min(lo + self.row_group, n)
-            columns = [times[lo:hi]] + [block[lo:hi, j] for j in range(block.shape[1])]
-            table = pa.Table.from_arrays([_arrow_column(c) for c in columns], schema=self._schema)
-            with _naming(self.out_dir / "results.parquet"):
-                if self._parquet is None:
-                    self._parquet = pq.ParquetWriter(self.out_dir / "results.parquet", self._schema)
-                self._parquet.write_table(table)
+        types = ["Real"] + self.types
+        try:
+            for lo in range(0, n, self.row_group):
+                hi = min(lo + self.row_group, n)
+                columns = [times[lo:hi]] + [block[lo:hi, j] for j in range(block.shape[1])]
+                arrays = [_arrow_column(c, t) for c, t in zip(columns, types, strict=True)]
+                table = pa.Table.from_arrays(arrays, schema=self._schema)
+                with _naming(self.out_dir / "results.parquet"):
+                    if self._parquet is None:
+                        self._parquet = pq.ParquetWriter(
+                            self.out_dir / "results.parquet", self._schema
+                        )
+                    self._parquet.write_table(table)
+                with _naming(self.out_dir / "results.csv"):
+                    pa_csv.write_csv(table, self._csv, pa_csv.WriteOptions(include_header=False))
+            self._times, self._rows = [times[n:]], [block[n:]]
+            self._buffered = len(times) - n
             with _naming(self.out_dir / "results.csv"):
-                pa_csv.write_csv(table, self._csv, pa_csv.WriteOptions(include_header=False))
-        self._times, self._rows = [times[n:]], [block[n:]]
-        self._buffered = len(times) - n
-        with _naming(self.out_dir / "results.csv"):
-            self._csv.flush()
+                self._csv.flush()
+        except BaseException:
+            # a writer that failed (a full disk) is left in a state that fails again with
+            # another error: the run folder is discarded, nothing more is written
+            self._broken = True
+            raise
 
     def close(self, status: str) -> None:
         """Flush and close the files, write summary.json (also after a failure).
@@ -156,28 +193,36 @@ class Recorder:
         if self._writer is None:
             return
         self._writer = None
+        if self._broken:  # a write failed and was raised: close what can be closed, quietly
+            for close in (getattr(self._parquet, "close", None), self._csv.close):
+                try:
+                    if close is not None:
+                        close()
+                except Exception:  # noqa: BLE001 - the first failure is the one reported
+                    pass
+            return
         try:
             self._flush()
         finally:
             try:
-                if self._parquet is not None:
+                if self._parquet is not None and not self._broken:
                     with _naming(self.out_dir / "results.parquet"):
                         self._parquet.close()
             finally:
                 with _naming(self.out_dir / "results.csv"):
                     self._csv.close()
         summary = {"status": status, "samples": self.n_rows, "variables": {}}
-        for j, name in enumerate(self.names):
-            if self.n_rows == 0:
-                continue
-            summary["variables"][name] = {
-                "unit": self.units[j],
-                "max": _json_number(self._max[j]),
-                "time_of_max": float(self._t_max[j]),
-                "min": _json_number(self._min[j]),
-                "time_of_min": float(self._t_min[j]),
-                "max_abs": _json_number(max(abs(self._max[j]), abs(self._min[j]))),
-            }
+        if self.n_rows:
+            for k, j in enumerate(self._numeric):
+                summary["variables"][self.names[j]] = _extremes(
+                    self.types[j], self.units[j],
+                    self._max[k], self._t_max[k], self._min[k], self._t_min[k],
+                )  # fmt: skip
+            for k, j in enumerate(self._texts):
+                summary["variables"][self.names[j]] = {
+                    "unit": self.units[j], "type": "String", "last": self._last_texts[k]
+                }  # fmt: skip
+            summary["variables"] = {n: summary["variables"][n] for n in self.names}
         write_json_atomic(self.out_dir / "summary.json", summary, sort_keys=False, indent=2)
 
 
@@ -192,16 +237,57 @@ def _naming(path: Path) -> Iterator[None]:
         raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
 
 
-def _arrow_column(values: np.ndarray) -> Any:
-    """A float64 Arrow array over a copy of ``values`` (raw buffers: no pandas import)."""
+def _extremes(
+    vtype: str, unit: str | None, high: float, t_high: float, low: float, t_low: float
+) -> dict[str, Any]:
+    """The summary of a numeric variable: its max and min (in its type) and when."""
+    if vtype == "Boolean":
+        return {"unit": unit, "type": vtype, "max": bool(high), "time_of_max": float(t_high),
+                "min": bool(low), "time_of_min": float(t_low)}  # fmt: skip
+    cast = int if vtype == "Integer" else float
+
+    def value(x: float) -> Any:
+        return cast(x) if math.isfinite(x) else None
+
+    return {
+        "unit": unit,
+        "type": vtype,
+        "max": value(high),
+        "time_of_max": float(t_high),
+        "min": value(low),
+        "time_of_min": float(t_low),
+        "max_abs": value(max(abs(high), abs(low))),
+    }
+
+
+def _arrow_type(vtype: str) -> Any:
+    """The Arrow type of the column of a variable of FMI type ``vtype``."""
     import pyarrow as pa
 
+    return {"Real": pa.float64, "Integer": pa.int32, "Boolean": pa.bool_,
+            "String": pa.string}[vtype]()  # fmt: skip
+
+
+def _arrow_column(values: np.ndarray, vtype: str = "Real") -> Any:
+    """An Arrow array of ``values`` in the type of its variable, over a copy (raw buffers:
+    no pandas import). Integer and Boolean values come as floats (or objects), exact."""
+    import pyarrow as pa
+
+    n = len(values)
+    if vtype == "String":
+        encoded = [str(v).encode("utf-8") for v in values]
+        offsets = np.zeros(n + 1, dtype=np.int32)
+        offsets[1:] = np.cumsum([len(b) for b in encoded])
+        buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
+        return pa.Array.from_buffers(pa.string(), n, buffers)
+    if vtype == "Integer":
+        data = np.ascontiguousarray(np.asarray(values, dtype=float), dtype=np.int32)
+        return pa.Array.from_buffers(pa.int32(), n, [None, pa.py_buffer(data)])
+    if vtype == "Boolean":
+        bits = np.packbits(np.asarray(values, dtype=float) != 0, bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(bits)])
     data = np.ascontiguousarray(values, dtype=float)
-    return pa.Array.from_buffers(pa.float64(), len(data), [None, pa.py_buffer(data)])
-
-
-def _json_number(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
+    return pa.Array.from_buffers(pa.float64(), n, [None, pa.py_buffer(data)])
 
 
 def write_json_atomic(
@@ -321,27 +407,37 @@ def _alive(pid: str) -> bool:
 
 
 class MemoryRecorder:
-    """Keep samples in memory (for tests and short studies): ``.times``, ``.data[name]``."""
+    """Keep samples in memory (for tests and short studies): ``.times``, ``.data[name]``.
+
+    Numbers (Real, Integer, Boolean) are float arrays, String variables arrays of ``str``.
+    """
 
     def __init__(self) -> None:
         self.names: list[str] = []
         self.units: list[str | None] = []
+        self.types: list[str] = []
         self.times: list[float] = []
         self._rows: list[np.ndarray] = []
+        self._dtype: Any = float
         self.status: str | None = None
 
-    def start(self, names: list[str], units: list[str | None]) -> None:
+    def start(
+        self, names: list[str], units: list[str | None], types: list[str] | None = None
+    ) -> None:
         self.names, self.units = list(names), list(units)
+        self.types = list(types) if types is not None else ["Real"] * len(self.names)
+        self._dtype = object if "String" in self.types else float
 
     def sample(self, time: float, values: np.ndarray) -> None:
         self.times.append(float(time))
-        self._rows.append(np.array(values, dtype=float))
+        self._rows.append(np.array(values, dtype=self._dtype))
 
     def samples(self, times: np.ndarray, values: np.ndarray) -> None:
         """Append a block of rows, as ``Recorder.samples``."""
         times = np.asarray(times, dtype=float).reshape(-1)
         self.times.extend(times.tolist())
-        self._rows.extend(np.asarray(values, dtype=float).reshape(len(times), len(self.names)))
+        block = np.array(values, dtype=self._dtype).reshape(len(times), len(self.names))
+        self._rows.extend(block)
 
     def close(self, status: str) -> None:
         self.status = status
@@ -349,5 +445,11 @@ class MemoryRecorder:
     @property
     def data(self) -> dict[str, np.ndarray]:
         """{name: values over time}."""
-        block = np.vstack(self._rows) if self._rows else np.zeros((0, len(self.names)))
-        return {n: block[:, j] for j, n in enumerate(self.names)}
+        shape = (0, len(self.names))
+        block = np.vstack(self._rows) if self._rows else np.zeros(shape, dtype=self._dtype)
+        if self._dtype is float:
+            return {n: block[:, j] for j, n in enumerate(self.names)}
+        return {
+            n: block[:, j] if t == "String" else block[:, j].astype(float)
+            for j, (n, t) in enumerate(zip(self.names, self.types, strict=True))
+        }

@@ -28,13 +28,15 @@ from orchestrator.ssp import System
 @dataclass(frozen=True)
 class Run:
     """What a run recorded: ``times`` (n_t,) s, ``data`` {instance.variable: (n_t,) array};
-    ``seconds`` the wall time spent in each instance (its steps, inputs set, outputs read)."""
+    ``seconds`` the wall time spent in each instance (its steps, inputs set, outputs read);
+    ``status`` "ok", or "terminated" when an FMU ended the simulation before the stop time."""
 
     times: np.ndarray
     data: dict[str, np.ndarray]
     steps: int
     wall_time_s: float
     seconds: dict[str, float] = field(default_factory=dict)
+    status: str = "ok"
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
@@ -75,4 +77,4 @@ def simulate(
     recorder = MemoryRecorder()
     stats = CoSimulation(system, master).run(list(record), recorder)
     return Run(np.array(recorder.times), recorder.data, stats["steps"], stats["wall_time_s"],
-               stats["seconds_per_instance"])  # fmt: skip
+               stats["seconds_per_instance"], stats["status"])  # fmt: skip

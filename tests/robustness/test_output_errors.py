@@ -121,8 +121,9 @@ def test_a_full_disk_leaves_the_previous_run_as_it_was(finished_run, tmp_path):
     out = tmp_path / "run"
     shutil.copytree(finished_run, out)
     before = snapshot(out)
-    # 400 kB: the FMUs' binaries still extract, the results of every variable do not fit
-    cmd = VBI + ["run", str(TWO_MASS), "--stop", "2", "--record", "*", "--no-progress"]
+    # 400 kB: the FMUs' binaries (350 kB) still extract, the results of every variable over
+    # 5 s (950 kB of CSV) do not fit
+    cmd = VBI + ["run", str(TWO_MASS), "--stop", "5", "--record", "*", "--no-progress"]
     done = subprocess.run(cmd + ["--out", str(out)], capture_output=True, text=True,
                           preexec_fn=_limited(400_000), cwd=REPO_ROOT, timeout=120)  # fmt: skip
     one_error_line(done.returncode, done.stderr, f"{out}/results.csv", "cannot write")
@@ -132,7 +133,7 @@ def test_a_full_disk_leaves_the_previous_run_as_it_was(finished_run, tmp_path):
 
 def test_a_full_disk_in_a_new_folder_leaves_no_half_written_file(tmp_path):
     out = tmp_path / "run"
-    cmd = VBI + ["run", str(TWO_MASS), "--stop", "2", "--record", "*", "--no-progress"]
+    cmd = VBI + ["run", str(TWO_MASS), "--stop", "5", "--record", "*", "--no-progress"]
     done = subprocess.run(cmd + ["--out", str(out)], capture_output=True, text=True,
                           preexec_fn=_limited(400_000), cwd=REPO_ROOT, timeout=120)  # fmt: skip
     one_error_line(done.returncode, done.stderr, "cannot write")
@@ -213,6 +214,24 @@ def test_an_output_interval_that_is_not_a_positive_time(interval, tmp_path, caps
                     f"--output-interval={interval}", "--out", tmp_path / "r")  # fmt: skip
     one_error_line(code, err, "--output-interval")
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("interval", ["0.0015", "0.0005"])
+def test_an_output_interval_that_is_not_a_whole_number_of_steps(interval, tmp_path, capsys):
+    # rows are communication points: 1.5 or 0.5 steps would be recorded at other times
+    code, err = vbi(capsys, "run", TWO_MASS, "--stop", "0.01", "--step", "0.001", "--no-progress",
+                    f"--output-interval={interval}", "--out", tmp_path / "r")  # fmt: skip
+    one_error_line(code, err, f"--output-interval {float(interval)!r}", "whole number of steps")
+    assert not (tmp_path / "r" / "results.csv").exists()
+
+
+def test_an_output_interval_of_whole_steps_records_every_so_many(tmp_path, capsys):
+    out = tmp_path / "r"
+    code, err = vbi(capsys, "run", TWO_MASS, "--stop", "0.0105", "--step", "0.001",
+                    "--no-progress", "--output-interval=0.003", "--out", out)  # fmt: skip
+    assert code == 0, err
+    times = pq.read_table(out / "results.parquet")["time"].to_pylist()
+    assert times == pytest.approx([0.0, 0.003, 0.006, 0.009, 0.0105])  # and the stop time
 
 
 def test_samples_writes_what_sample_writes_row_by_row(tmp_path):

@@ -7,9 +7,12 @@ declared with another type or unit than the FMU's variable, a value of the wrong
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
+import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from orchestrator.cli import main
@@ -104,8 +107,9 @@ def test_a_boolean_value_for_a_real_parameter_on_the_command_line(system, tmp_pa
     assert f"--set mass1.k={value}" in line and "Boolean" in line, line
 
 
-def test_an_algebraic_loop_between_feed_through_outputs(system, tmp_path, capsys):
-    # F_out = kc (x - x_in) depends on x_in now: each mass's F_out drives the other's x_in
+def _loop(system, factor: float) -> Path:
+    """two_mass with each mass's F_out = kc (x - x_in), a direct feed-through output, driving
+    the other's x_in (times ``factor``): an algebraic loop."""
     x_in = '<ssd:Connector name="x_in" kind="input"><ssc:Real unit="m"/></ssd:Connector>'
     no_unit = x_in.replace(' unit="m"', "")
     f_in = '<ssd:Connector name="F_in" kind="input"><ssc:Real unit="N"/></ssd:Connector>'
@@ -114,12 +118,37 @@ def test_an_algebraic_loop_between_feed_through_outputs(system, tmp_path, capsys
         TWO_MASS.index("<ssd:Connections>") : TWO_MASS.index("</ssd:Connections>")
     ]
     link = '<ssd:Connection startElement="{}" startConnector="F_out" endElement="{}" '
-    link += 'endConnector="x_in"><ssc:LinearTransformation factor="0.001"/></ssd:Connection>'
+    link += f'endConnector="x_in"><ssc:LinearTransformation factor="{factor}"/></ssd:Connection>'
     loop = "<ssd:Connections>" + link.format("mass1", "mass2") + link.format("mass2", "mass1")
-    ssd = system((x_in, no_unit), (f_in, f_in + f_out + no_unit), (connections, loop))
+    return system((x_in, no_unit), (f_in, f_in + f_out + no_unit), (connections, loop))
+
+
+def test_an_algebraic_loop_between_feed_through_outputs(system, tmp_path, capsys):
+    ssd = _loop(system, 0.001)
     line = run(capsys, ssd)
     assert "algebraic loop" in line and str(ssd) in line, line
     assert "mass1.F_out -> mass2.x_in" in line and "mass2.F_out -> mass1.x_in" in line, line
+    assert "--iterations" in line, line
+
+
+def test_fixed_point_iteration_resolves_an_algebraic_loop(system, tmp_path, capsys):
+    # F1 = 5 (x1 - 0.05 F2) and F2 = 8 (x2 - 0.05 F1) hold at every row: each iteration of a
+    # step re-evaluates both feed-through outputs (a contraction by 0.25 * 0.4 per pass)
+    ssd, out = _loop(system, 0.05), tmp_path / "iterated"
+    args = ["run", str(ssd), "--stop", "0.05", "--no-progress", "--set", "mass2.kc=8",
+            "--record", "mass*.x", "--record", "mass*.F_out"]  # fmt: skip
+    assert main([*args, "--iterations", "20", "--out", str(out)]) == 0, capsys.readouterr().err
+    rows = pq.read_table(out / "results.parquet").to_pydict()
+    x1, x2 = np.array(rows["mass1.x"]), np.array(rows["mass2.x"])
+    f1, f2 = np.array(rows["mass1.F_out"]), np.array(rows["mass2.F_out"])
+    assert len(x1) == 51 and np.ptp(x2) > 1e-4  # the masses move
+    np.testing.assert_allclose(f1, 5 * (x1 - 0.05 * f2), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(f2, 8 * (x2 - 0.05 * f1), rtol=0, atol=1e-9)
+    assert "unconverged_steps" not in json.loads((out / "manifest.json").read_text())
+    # one repetition of each step does not reach the tolerance: the manifest counts them
+    out = tmp_path / "once"
+    assert main([*args, "--iterations", "1", "--out", str(out)]) == 0
+    assert json.loads((out / "manifest.json").read_text())["unconverged_steps"] == 50
 
 
 def test_the_shipped_systems_pass(tmp_path, capsys):

@@ -12,6 +12,19 @@
  *   model_outputs(Model *)          recompute outputs that depend directly on inputs
  *   model_step(Model *, t, h)       one communication step; returns an error text or NULL
  *
+ * Optional, also before including this header:
+ *
+ *   N_STRING                        String variables (value reference = index): the model
+ *                                   then has char s[N_STRING][VBI_STRING_SIZE] in Model; a
+ *                                   string set longer than that is refused (fmi2Error)
+ *   MODEL_OWN_STEP                  the model defines fmi2DoStep, fmi2CancelStep, the
+ *                                   fmi2Get*Status functions, fmi2Terminate and
+ *                                   fmi2FreeInstance itself (to return fmi2Discard, say); it
+ *                                   then has no model_step
+ *   MODEL_GUARD                     the model defines model_guard(Instance *, const char *),
+ *                                   called first in every fmi2Get/Set and FMU state function
+ *                                   (to hold a master to the calling sequence of FMI)
+ *
  * The headers are the FMI 2.0 standard's own (fmpy ships them in fmpy/c-code; the tests
  * compile with -I there). Arrays of size 0 are not valid C, so a type without variables still
  * declares one unused slot (N_X is at least 1; the value references beyond the real count are
@@ -27,6 +40,10 @@
 
 #include "fmi2Functions.h"
 
+#ifndef VBI_STRING_SIZE
+#define VBI_STRING_SIZE 256
+#endif
+
 typedef struct {
     Model model;
     fmi2CallbackFunctions cb;
@@ -34,6 +51,13 @@ typedef struct {
     int dirty; /* inputs changed since outputs were last computed */
     int logging;
 } Instance;
+
+#ifdef MODEL_GUARD
+static void model_guard(Instance *inst, const char *function);
+#define GUARD(inst) model_guard(inst, __func__)
+#else
+#define GUARD(inst) (void)(inst)
+#endif
 
 static void logf_(Instance *inst, fmi2Status status, const char *category, const char *fmt, ...) {
     char buffer[1024];
@@ -98,10 +122,12 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     return inst;
 }
 
+#ifndef MODEL_OWN_STEP
 void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (inst) inst->cb.freeMemory(inst);
 }
+#endif
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
@@ -121,7 +147,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
+#ifndef MODEL_OWN_STEP
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+#endif
 
 fmi2Status fmi2Reset(fmi2Component c) {
     Instance *inst = (Instance *)c;
@@ -132,6 +160,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ------------------------------------------------------------------ values */
 #define CHECK_VR(limit)                                                        \
+    GUARD(inst);                                                               \
     for (k = 0; k < nvr; k++)                                                  \
         if (vr[k] >= (limit)) return fail(inst, __func__, "value reference out of range");
 
@@ -165,12 +194,24 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 
+#ifdef N_STRING
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+    Instance *inst = (Instance *)c;
+    size_t k;
+    CHECK_VR(N_STRING)
+    refresh(inst);
+    for (k = 0; k < nvr; k++) value[k] = inst->model.s[vr[k]];
+    return fmi2OK;
+}
+#else
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
     (void)vr, (void)value;
     if (nvr == 0) return fmi2OK;
     return fail((Instance *)c, "fmi2GetString", "this FMU has no String variables");
 }
+#endif
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
@@ -202,16 +243,33 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 
+#ifdef N_STRING
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+    Instance *inst = (Instance *)c;
+    size_t k;
+    CHECK_VR(N_STRING)
+    for (k = 0; k < nvr; k++) {
+        if (value[k] == NULL) return fail(inst, "fmi2SetString", "null string");
+        if (strlen(value[k]) >= VBI_STRING_SIZE) return fail(inst, "fmi2SetString", "too long");
+    }
+    for (k = 0; k < nvr; k++) snprintf(inst->model.s[vr[k]], VBI_STRING_SIZE, "%s", value[k]);
+    inst->dirty = 1;
+    return fmi2OK;
+}
+#else
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     (void)vr, (void)value;
     if (nvr == 0) return fmi2OK;
     return fail((Instance *)c, "fmi2SetString", "this FMU has no String variables");
 }
+#endif
 
 /* ------------------------------------------------------------------ FMU state: a copy */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *inst = (Instance *)c;
+    GUARD(inst);
     Model *copy = (Model *)(*state ? *state : inst->cb.allocateMemory(1, sizeof(Model)));
     if (copy == NULL) return fail(inst, "fmi2GetFMUstate", "out of memory");
     refresh(inst);
@@ -222,6 +280,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     Instance *inst = (Instance *)c;
+    GUARD(inst);
     if (state == NULL) return fail(inst, "fmi2SetFMUstate", "null state");
     inst->model = *(Model *)state;
     inst->dirty = 0;
@@ -230,6 +289,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *inst = (Instance *)c;
+    GUARD(inst);
     if (state && *state) {
         inst->cb.freeMemory(*state);
         *state = NULL;
@@ -282,6 +342,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return fail((Instance *)c, "fmi2GetRealOutputDerivatives", "not provided");
 }
 
+#ifndef MODEL_OWN_STEP
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Instance *inst = (Instance *)c;
     const char *error;
@@ -327,5 +388,6 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     *value = "";
     return fmi2Discard;
 }
+#endif /* MODEL_OWN_STEP */
 
 #endif /* VBI_FMI2_GLUE_H */
