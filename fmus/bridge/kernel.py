@@ -73,14 +73,12 @@ def _address(array: np.ndarray | None) -> int | None:
     return None if array is None else array.ctypes.data
 
 
-class BridgeKernel:
+class BridgeKernel(compiled.Binding):
     """The compiled ``advance`` and ``read`` of one model; ``available`` False without it."""
 
     def __init__(self, model: Any) -> None:
         # model: the BridgeModel it steps (its module imports this one: no type here)
-        self.library = compiled.load(SOURCE)
-        self.available = self.library.available
-        self.reason = self.library.reason
+        super().__init__(SOURCE)
         if not self.available:
             return
         self.model = model

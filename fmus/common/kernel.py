@@ -116,6 +116,17 @@ def compile_kernel(source: Path, target: Path) -> None:
             os.unlink(partial)
 
 
+class Binding:
+    """The start of a model's kernel binding (``BridgeKernel``, ``Truck18Kernel``, ...): the
+    compiled library of one C file, whether it is ``available``, and if not the ``reason``
+    (the model then runs its numpy step and its FMU adapter logs the reason)."""
+
+    def __init__(self, source: str | Path) -> None:
+        self.library = load(source)
+        self.available = self.library.available
+        self.reason = self.library.reason
+
+
 def load(source: str | Path) -> Kernel:
     """The kernel compiled from the C file ``source`` (loaded once per process)."""
     source = Path(source).resolve()

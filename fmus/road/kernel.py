@@ -58,14 +58,12 @@ class BoundQuery:
         self.arg = ctypes.addressof(self.struct)
 
 
-class RoadKernel:
+class RoadKernel(compiled.Binding):
     """The compiled query of one model's profile; ``available`` False without it."""
 
     def __init__(self, model: Any) -> None:
         # model: the RoadModel it steps (its module imports this one: no type here)
-        self.library = compiled.load(SOURCE)
-        self.available = self.library.available
-        self.reason = self.library.reason
+        super().__init__(SOURCE)
         if not self.available:
             return
         n_lines, n_points = model.r.shape

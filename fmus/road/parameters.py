@@ -87,7 +87,9 @@ def _choice(name: str, value: int, table: dict[int, str], component: str) -> str
 def _named(component: str, exc: ValueError) -> ValueError:
     """The road modules' error (they name the Road FMU) as ``component``'s."""
     text = str(exc)
-    return ValueError(f"{component}: {text.removeprefix('Road: ')}" if component != "Road" else text)
+    if component == "Road":
+        return ValueError(text)
+    return ValueError(f"{component}: {text.removeprefix('Road: ')}")
 
 
 def road_roughness(values: Mapping[str, Any], component: str = "Road") -> Roughness:

@@ -54,14 +54,12 @@ def _in_place(array: np.ndarray, dtype: type) -> int:
     return array.ctypes.data
 
 
-class TrafficKernel:
+class TrafficKernel(compiled.Binding):
     """The compiled per-step path of one model; ``available`` False without it."""
 
     def __init__(self, model: Any) -> None:
         # model: the TrafficModel it steps (its module imports this one: no type here)
-        self.library = compiled.load(SOURCE)
-        self.available = self.library.available
-        self.reason = self.library.reason
+        super().__init__(SOURCE)
         if not self.available:
             return
         self.model = model

@@ -24,14 +24,12 @@ class _Params(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int), ("loads", _P), ("offsets", _P)]
 
 
-class MovingLoadKernel:
+class MovingLoadKernel(compiled.Binding):
     """The compiled outputs of one model; ``available`` False (and ``reason``) without."""
 
     def __init__(self, model: Any) -> None:
         # model: the MovingLoadModel it steps (its module imports this one: no type here)
-        self.library = compiled.load(SOURCE)
-        self.available = self.library.available
-        self.reason = self.library.reason
+        super().__init__(SOURCE)
         if not self.available:
             return
         self._keep = [np.ascontiguousarray(model.loads), np.ascontiguousarray(model.wheel_offsets)]

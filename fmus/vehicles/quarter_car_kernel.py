@@ -48,14 +48,12 @@ def pack_inputs(inputs: VehicleInputs, out: np.ndarray) -> np.ndarray:
     return out
 
 
-class QuarterCarKernel:
+class QuarterCarKernel(compiled.Binding):
     """The compiled ``step`` of one model; ``available`` False (and ``reason``) without it."""
 
     def __init__(self, model: Any) -> None:
         # model: the QuarterCarModel it steps (its module imports this one: no type here)
-        self.library = compiled.load(SOURCE)
-        self.available = self.library.available
-        self.reason = self.library.reason
+        super().__init__(SOURCE)
         if not self.available:
             return
         self.model = model

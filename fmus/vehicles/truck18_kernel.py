@@ -92,14 +92,12 @@ def grid_key(dt: float, v: float, v_min: float) -> tuple[float, float, int] | No
     return dt, max(v_min, 2.0**low), index
 
 
-class Truck18Kernel:
+class Truck18Kernel(compiled.Binding):
     """The compiled ETD2 ``step`` of one model; ``available`` False (and ``reason``) without."""
 
     def __init__(self, model: Any) -> None:
         # model: the Truck18Model it steps (its module imports this one: no type here)
-        self.library = compiled.load(SOURCE)
-        self.available = self.library.available
-        self.reason = self.library.reason
+        super().__init__(SOURCE)
         if not self.available:
             return
         self.model = model

@@ -36,13 +36,12 @@ class _Fleet(ctypes.Structure):
     ]
 
 
-class FleetKernel:
+class FleetKernel(compiled.Binding):
     """The compiled ``step`` and ``_write`` of one fleet; ``available`` False (``reason``)."""
 
     def __init__(self, fleet: Any) -> None:
         # fleet: the Fleet it steps (its module imports this one: no type here)
-        self.library = compiled.load(SOURCE)
-        self.available, self.reason = self.library.available, self.library.reason
+        super().__init__(SOURCE)
         missing = [m.component for m in fleet.models if m.kernel is None]
         if self.available and missing:
             self.available, self.reason = False, f"{missing[0]} has no compiled step"
