@@ -7,7 +7,7 @@ beside). Side by side in one process:
 
 1. one Truck18 crossing the 5-span bridge with 100 m of approach on a class-C road at 1 ms,
    fully coupled through the FMUs (``ssp/examples/truck_crossing.ssd``,
-   ``orchestrator.examples``): through FMI (target >= 10x real time), with the in-process
+   ``orchestrator.studies.examples``): through FMI (target >= 10x real time), with the in-process
    engine (``MasterOptions(engine="in-process")``, target >= 50x), and the monolithic solve
    of the same equations in one plain loop over the same physics objects (no master, no
    adapter, no FMI: the reference); the deck deflections of each beside the FMI run's;
@@ -16,9 +16,10 @@ beside). Side by side in one process:
 3. the same traffic on the fleet path at 5 ms (every vehicle in the WheelLoads FMU, the deck
    fed back; target >= 25x), ``--fleet-seconds`` of it;
 4. one study case (``orchestrator.studies.cases.run_case``: year 20, alpha = 5 %, rho = 0.15,
-   replicate 0 of the study's seed; 40 s of traffic on the fleet path through the FMUs;
-   target <= 2 s wall on one worker), twice: the first call of the process (it may build the
-   case's FMU variants) and again (a worker's later cases).
+   replicate 0 of the study's seed; 40 s of traffic on the fleet path; target <= 2 s wall on
+   one worker) on the study's default engine (in-process) and through the FMI calls, each
+   twice: the first call of the process (it may build the case's FMU variants) and again (a
+   worker's later cases).
 
 Prints the table and writes benchmarks/results/headline.txt (and headline.json); asserts
 nothing. About two minutes on the 2-core machine:
@@ -29,6 +30,7 @@ nothing. About two minutes on the 2-core machine:
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import tempfile
@@ -42,10 +44,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from fmus.vehicles.contact import VehicleInputs  # noqa: E402
-from orchestrator.examples import truck_crossing_system  # noqa: E402
 from orchestrator.master import CoSimulation, MasterOptions, _Block  # noqa: E402
 from orchestrator.record import MemoryRecorder  # noqa: E402
-from orchestrator.studies.cases import road_parameters, run_case  # noqa: E402
+from orchestrator.studies.cases import ENGINE, road_parameters, run_case  # noqa: E402
+from orchestrator.studies.examples import truck_crossing_system  # noqa: E402
 from orchestrator.studies.grid import CaseSpec, StudyGrid  # noqa: E402
 from orchestrator.studies.systems import traffic_record_patterns, traffic_system  # noqa: E402
 
@@ -269,15 +271,17 @@ def main() -> None:
         add(f"busy rho 0.30, path fleet, 5 ms: {engine}", run, target)
 
     show("")
-    show(f"{'study case (run_case, 40 s of traffic, fmi)':<48} {'CPU s':>7} {'wall s':>7} "
+    show(f"{'study case (run_case, 40 s of traffic)':<58} {'CPU s':>7} {'wall s':>7} "
          f"{'target':>7} {'met':>4}")  # fmt: skip
-    spec = CaseSpec(year=20, alpha=0.05, rho=0.15, seed=0, study_seed=StudyGrid().study_seed)
-    for call in ("first call", "again"):
+    for engine, call in itertools.product(("in-process", "fmi"), ("first call", "again")):
+        options = {} if engine == ENGINE else {"engine": engine}
+        spec = CaseSpec(year=20, alpha=0.05, rho=0.15, seed=0, options=options,
+                        study_seed=StudyGrid().study_seed)  # fmt: skip
         with tempfile.TemporaryDirectory() as workdir, Timed() as case:
             run_case(spec, Path(workdir))
         met = case.wall <= 2.0
-        label = f"year 20, alpha 5 %, rho 0.15, rep. 0: {call}"
-        show(f"{label:<48} {case.cpu:7.2f} {case.wall:7.2f} {'<=2 s':>7} "
+        label = f"year 20, α 5 %, ρ 0.15, rep. 0, {engine}: {call}"
+        show(f"{label:<58} {case.cpu:7.2f} {case.wall:7.2f} {'<=2 s':>7} "
              f"{'yes' if met else 'no':>4}")  # fmt: skip
         figures.append({"run": f"study case {spec.case_id}: {call}", "cpu_s": case.cpu,
                         "wall_s": case.wall, "target_wall_s": 2.0, "met": met})  # fmt: skip

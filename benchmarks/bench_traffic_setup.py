@@ -79,7 +79,6 @@ def run_worker(tree: Path, work: Path, round_: int, repeats: int) -> dict[str, f
     cmd = [sys.executable, __file__, "--worker", str(tree), "--work", str(work), "--json",
            str(out), "--round", str(round_), "--repeats", str(repeats)]  # fmt: skip
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1",
-           "VBI_CACHE": str(work / f"cache-{tree.name}"),
            "VBI_CACHE": str(work / f"cache-{tree.name}")}  # fmt: skip
     subprocess.run(cmd, check=True, env=env, cwd=str(tree))
     return json.loads(out.read_text())

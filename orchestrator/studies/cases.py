@@ -50,6 +50,10 @@ from orchestrator.studies.systems import traffic_record_patterns, traffic_system
 DURATION = 40.0  # s of traffic per case (after the CA's own warm-up)
 STEP_FLEET = 5e-3  # s: the bridge's step; the vehicles sub-step at 1 ms in the WheelLoads FMU
 STEP_COUPLED = 1e-3  # s: the vehicle–bridge loop of one FMU per vehicle
+#: the master's engine of a case: our FMUs' slaves stepped in process, the same numbers as
+#: through the FMI calls to the bit (tests/system/test_study_real_case.py) in two thirds of
+#: the time (benchmarks/bench_headline.py); ``--option engine=fmi`` runs them through FMI
+ENGINE = "in-process"
 HISTORY_POINTS = 400
 PATH_ASSUMPTIONS = {
     "fleet": "fully coupled: every vehicle driven over the road of the year with its own "
@@ -94,7 +98,7 @@ CASE_OPTIONS: dict[str, tuple[type | tuple[type, ...], str]] = {
     "one_road": (bool, "every replicate drives the study's one road (default false)"),
     "common_random_numbers": (bool, "replicates keep their road and traffic over years, α "
                               "(default true; orchestrator.studies.grid)"),
-    "engine": (str, "the master's engine: fmi (default) or in-process"),
+    "engine": (str, f"the master's engine: fmi or in-process (default {ENGINE})"),
     "traffic_set": (str, "the CA's parameter set in ssp/params (default traffic_paper)"),
 }  # fmt: skip
 
@@ -164,7 +168,7 @@ def run_case(spec: CaseSpec, workdir: Path) -> dict[str, Any]:
     if fleet:
         record += ["wheelloads.lift_off_steps", "wheelloads.wheel_steps"]
     run = simulate(
-        builder, record, step=step, stop=duration, engine=spec.options.get("engine", "fmi")
+        builder, record, step=step, stop=duration, engine=spec.options.get("engine", ENGINE)
     )
     w = run.stack("bridge.span[{}].w_mid")
     ws = run.stack("bridge_static.span[{}].w_mid_static")

@@ -114,9 +114,9 @@ def test_variables_units_counts_and_dependencies(fmu):
         assert by_name[name].causality == causality and by_name[name].unit == unit, name
     assert by_name["slot[2].active"].type == "Boolean"
     slot_inputs = {n for n, v in by_name.items() if v.causality == "input" and n.startswith("slot")}
+    deck = ("deck_w", "deck_dwdt", "deck_dwdx", "deck_v")
     deck_inputs = {n for n, v in by_name.items()
-                   if v.causality == "input" and n.split(".")[-1] in ("deck_w", "deck_dwdt",
-                                                                      "deck_dwdx")}  # fmt: skip
+                   if v.causality == "input" and n.split(".")[-1] in deck}  # fmt: skip
     for unknown in md.outputs:
         name, deps = unknown.variable.name, {d.name for d in unknown.dependencies}
         if name.endswith((".x", ".y", ".Fz_static")):
@@ -216,7 +216,7 @@ def test_nan_input_fails_the_step_in_one_line(fmu):
         inst.step()
         x[2] = np.nan
         inst.set_slots(active, x, v, y)
-        with pytest.raises(VbiError, match=r"doStep failed at t=0.005 s: .*x = nan") as error:
+        with pytest.raises(VbiError, match=r"doStep failed at t=0.005 s\b.*x = nan") as error:
             inst.step()
         assert len(str(error.value).splitlines()) == 1
     finally:

@@ -25,7 +25,7 @@ STUDY_LAYERS = (
     ("catalogue", "impact", "grid"),
     ("road_figures", "traffic_figures", "interfaces"),
     ("systems",),
-    ("cases", "analysis"),
+    ("examples", "cases", "analysis"),
     ("report",),
     ("study",),
     ("commands",),

@@ -7,7 +7,7 @@ Truck18 <-> Road, Bridge; ``orchestrator.studies.systems.convoy_system``). Run i
 
     vbi run ssp/examples/truck_crossing.ssd
 
-``write_examples()`` writes the shipped files (``python -m orchestrator.examples``);
+``write_examples()`` writes the shipped files (``python -m orchestrator.studies.examples``);
 tests/unit/test_examples.py checks that the shipped ones are what this code writes.
 """
 
@@ -48,6 +48,6 @@ def write_examples(folder: Path = EXAMPLES_DIR) -> list[Path]:
     return [truck_crossing_system().write(folder / "truck_crossing.ssd")]
 
 
-if __name__ == "__main__":  # python -m orchestrator.examples: write the shipped files again
+if __name__ == "__main__":  # python -m orchestrator.studies.examples: write the shipped files again
     for written in write_examples():
         print(written)
