@@ -1,25 +1,19 @@
 """Wall time of the study grid on the real case function, with 1 and with 2 workers.
 
 Runs ``vbi study`` itself (the command a user types) over a grid — by default the paper's full
-axes, service years 1–20 × α 0, 3, 5 % × ρ 0.07, 0.15, 0.30 × N seeds, EDWL path — once per
-worker count, each into a fresh study folder, so every run computes every case and writes the
-tables and the report. The per-case options are the main job's (``QUICK_GRID.options``: quick
-database grid, 30 s of traffic, one road) unless ``--option`` replaces them. The EDWL database
-is the study's own cache (build/edwl, shared by the runs: the first run that needs it builds
-it); ``--fresh-cache`` gives every run its own, so each builds it. From each run's files it
-reads the database build time (the database's metadata), the sweep's wall time (study.json)
-and the case wall times (case files); prints them and writes
+axes, service years 1–20 × α 0, 3, 5 % × ρ 0.07, 0.15, 0.30 × N seeds, the default (fleet)
+path — once per worker count, each into a fresh study folder, so every run computes every case
+and writes the tables and the report. The per-case options are the main job's
+(``QUICK_GRID.options``) unless ``--option`` replaces them. From each run's files it reads the
+sweep's wall time (study.json) and the case wall times (case files); prints them and writes
 benchmarks/results/study_<tag>.txt and .json. It asserts nothing. For the sweep machinery
 alone (synthetic cases), see bench_study_scaling.py.
 
     .venv/bin/python benchmarks/bench_study_full_grid.py [--tag full_grid] [--workers 1,2]
         [--years 1-20] [--alphas 0,0.03,0.05] [--rhos 0.07,0.15,0.30] [--seeds 1]
-        [--option KEY=VALUE ...] [--fresh-cache] [--keep DIR] [--report-only]
-    .venv/bin/python benchmarks/bench_study_full_grid.py --folder DIR/study-2w --workers 2
+        [--option KEY=VALUE ...] [--keep DIR] [--report-only]
+    .venv/bin/python benchmarks/bench_study_full_grid.py --folder DIR --workers 2 --seeds 5
         (only the summary of a study folder: finished, stopped, or resumed over several runs)
-
-Measured: the full grid of one seed on 2 workers (benchmarks/results/study_full_grid_folder.txt,
-its tables in study_full_grid/), slices on 1 and 2 workers (study_grid_slice*.txt).
 """
 
 from __future__ import annotations
@@ -38,7 +32,6 @@ sys.path.insert(0, str(REPO))
 
 from results_file import publish  # noqa: E402
 
-from orchestrator.studies import cases  # noqa: E402
 from orchestrator.studies.study import QUICK_GRID  # noqa: E402
 
 RESULTS = REPO / "benchmarks" / "results"
@@ -48,16 +41,15 @@ VBI = REPO / ".venv" / "bin" / "vbi"
 def run_once(workers: int, args: argparse.Namespace, root: Path) -> dict:
     """One ``vbi study`` of the whole grid on ``workers`` local Dask workers; its timings."""
     study = root / f"study-{workers}w"
-    cache = root / f"edwl-{workers}w" if args.fresh_cache else cases.CACHE
     options = args.option or [f"{k}={json.dumps(v)}" for k, v in QUICK_GRID.options.items()]
     command = [str(VBI), "study", "--out", str(study), "--years", args.years,
                "--alphas", args.alphas, "--rhos", args.rhos, "--seeds", str(args.seeds),
                "--workers", str(workers), "--no-progress"]  # fmt: skip
     for option in options:
         command += ["--option", option]
-    env = {**os.environ, "VBI_EDWL_CACHE": str(cache), "OPENBLAS_NUM_THREADS": "1"}
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     load_before = os.getloadavg()[0]
-    started, started_epoch = time.perf_counter(), time.time()
+    started = time.perf_counter()
     done = subprocess.run(command, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - started
     if done.returncode != 0:
@@ -65,10 +57,6 @@ def run_once(workers: int, args: argparse.Namespace, root: Path) -> dict:
     info = json.loads((study / "study.json").read_text())
     records = [json.loads(p.read_text()) for p in sorted((study / "cases").glob("*.json"))]
     case_times = [c["meta"]["wall_time_s"] for c in records if "wall_time_s" in c.get("meta", {})]
-    databases = sorted({cache / c["result"]["edwl.database"] for c in records
-                        if "edwl.database" in c["result"]})  # fmt: skip
-    built_here = [p for p in databases if _built_after(p, started_epoch)]
-    database_s = sum(_database_build_time(p) for p in built_here)
     sweep_s = sum(r["wall_time_s"] for r in info["runs"])
     return {
         "workers": workers,
@@ -78,14 +66,8 @@ def run_once(workers: int, args: argparse.Namespace, root: Path) -> dict:
         "cases": info["n_cases"],
         "failed": sum(len(r["failed"]) for r in info["runs"]),
         "wall_s": wall,
-        "database_s": database_s,
-        "databases": [str(p) for p in databases],
-        "databases_built": len(built_here),
-        "database_reused_build_s": sum(
-            _database_build_time(p) for p in databases if p not in built_here
-        ),
         "sweep_s": sweep_s,
-        "rest_s": wall - database_s - sweep_s,
+        "rest_s": wall - sweep_s,
         "case_mean_s": sum(case_times) / len(case_times) if case_times else float("nan"),
         "case_sum_s": sum(case_times),
         "load_before": load_before,
@@ -98,16 +80,6 @@ def n_cases_of_axes(args: argparse.Namespace) -> int:
 
     axes = (parse_int_list(args.years), parse_float_list(args.alphas), parse_float_list(args.rhos))
     return len(axes[0]) * len(axes[1]) * len(axes[2]) * args.seeds
-
-
-def _built_after(path: Path, epoch: float) -> bool:
-    return path.stat().st_mtime >= epoch
-
-
-def _database_build_time(path: Path) -> float:
-    from fmus.wheelloads.model import EdwlTable
-
-    return float(EdwlTable.load(path).meta["build"]["wall_time_s"])
 
 
 def folder_run(study: Path, workers: int, total: int) -> list[str]:
@@ -165,7 +137,6 @@ def main() -> None:
     p.add_argument("--years", default="1-20")
     p.add_argument("--alphas", default="0,0.03,0.05")
     p.add_argument("--rhos", default="0.07,0.15,0.30")
-    p.add_argument("--fresh-cache", action="store_true", help="every run builds its database")
     p.add_argument("--workers", default="1,2")
     p.add_argument("--option", action="append", help="case option (default: the main job's)")
     p.add_argument("--keep", type=Path, default=None, help="keep the studies in this folder")
@@ -197,25 +168,23 @@ def main() -> None:
                 print(f"  {rows[-1]['wall_s']:.0f} s", flush=True)
     base = rows[0]["wall_s"]
     lines = [
-        f"study grid, real case function (EDWL path): {rows[0]['cases']} cases "
+        f"study grid, real case function (fleet path): {rows[0]['cases']} cases "
         f"({rows[0]['grid']}), options {rows[0]['options']}; `vbi study` end to end "
-        "(database, sweep, report)",
+        "(sweep, tables, report)",
         "",
-        f"{'workers':>7} {'wall s':>8} {'database s':>11} {'sweep s':>8} {'tables+report s':>16}"
+        f"{'workers':>7} {'wall s':>8} {'sweep s':>8} {'tables+report s':>16}"
         f" {'s/case':>7} {'speed-up':>9} {'failed':>7}",
     ]
     for r in rows:
         r["speedup_vs_first"] = base / r["wall_s"]
         lines.append(
-            f"{r['workers']:>7} {r['wall_s']:8.0f} {r['database_s']:11.0f} {r['sweep_s']:8.0f} "
+            f"{r['workers']:>7} {r['wall_s']:8.0f} {r['sweep_s']:8.0f} "
             f"{r['rest_s']:16.0f} {r['case_mean_s']:7.2f} {r['speedup_vs_first']:9.2f} "
             f"{r['failed']:>7}"
         )
     lines += [
         "",
-        "database s: databases built during the run (else reused: "
-        + ", ".join(f"{r['database_reused_build_s']:.0f} s" for r in rows)
-        + " when first built); s/case: mean wall time of one case inside its worker; speed-up: "
+        "s/case: mean wall time of one case inside its worker; speed-up: "
         "wall time of the first row / this row. 2 cores: 2 workers give at most 2x; load "
         "average before each run " + ", ".join(f"{r['load_before']:.2f}" for r in rows) + ".",
         "",
@@ -226,7 +195,7 @@ def main() -> None:
             f"seed, {900 * r['case_mean_s'] / r['workers'] / 3600:.1f} h for the default 5 seeds"
             for r in rows
         )
-        + " (plus one database per road: one with one_road).",
+        + ".",
     ]
     text = "\n".join(lines)
     print(text)

@@ -1,4 +1,4 @@
-"""Impact factors from real co-simulations behave as they must (issue: the study's checks).
+"""Impact factors from real co-simulations behave as they must (the study's physical checks).
 
 A quarter car (the sedan of table 4) crosses the 25 m beam through the Traffic, QuarterCar,
 Road and Bridge FMUs; IM = (Rd - Rs)/Rs with Rs the static deflection under the car's weight,
