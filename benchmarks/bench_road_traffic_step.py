@@ -41,7 +41,6 @@ import ctypes
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -49,11 +48,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+from source_trees import copy_tree, default_before, describe_head, export_revision
+
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "results" / "road_traffic_step.txt"
 DT = 1e-3
 ROAD_POINTS = (4, 8, 64)
 SPEED = 20.0  # m/s of the road query points
+TREE_PACKAGES = ("fmus", "orchestrator")  # what the before and after trees hold
 
 ROAD_FLOOR = '''"""The Road FMU's variables, an empty step: the FMI floor (benchmark copy only)."""
 from fmus.road.Road import Road
@@ -84,30 +86,6 @@ class TrafficFloor(Traffic):
 
 
 # ------------------------------------------------------------------ parent: trees and rounds
-def copy_tree(source: Path, target: Path) -> None:
-    """The fmus/ and orchestrator/ sources of ``source`` (a checkout) into ``target``."""
-    ignore = shutil.ignore_patterns("__pycache__", "*.so", "*.pyc")
-    for package in ("fmus", "orchestrator"):
-        shutil.copytree(source / package, target / package, ignore=ignore)
-
-
-def export_revision(rev: str, target: Path) -> str:
-    """fmus/ and orchestrator/ of git revision ``rev`` into ``target``; returns its hash."""
-    full = subprocess.run(["git", "-C", str(REPO), "rev-parse", rev], check=True,
-                          capture_output=True, text=True).stdout.strip()  # fmt: skip
-    target.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", full, "fmus", "orchestrator"],
-                             check=True, capture_output=True).stdout  # fmt: skip
-    subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
-    return full
-
-
-def default_before() -> str:
-    done = subprocess.run(["git", "-C", str(REPO), "merge-base", "HEAD", "main"],
-                          capture_output=True, text=True)  # fmt: skip
-    return done.stdout.strip() if done.returncode == 0 else "HEAD"
-
-
 def run_worker(tree: Path, task: str, workdir: Path, extra: list[str]) -> dict[str, Any]:
     out = workdir / f"{task}-{tree.name}.json"
     cmd = [sys.executable, __file__, "--worker", task, "--tree", str(tree), "--work", str(workdir),
@@ -180,13 +158,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_road_traffic_") as tmp:
         work = Path(tmp)
         trees = {"before": work / "before", "after": work / "after"}
-        full = export_revision(rev, trees["before"])
-        copy_tree(REPO, trees["after"])
-        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain", "fmus"],
-                               capture_output=True, text=True).stdout.strip()  # fmt: skip
-        head += " with uncommitted changes in fmus/" if dirty else ""
+        full = export_revision(rev, trees["before"], TREE_PACKAGES)
+        copy_tree(REPO, trees["after"], TREE_PACKAGES)
+        head = describe_head(TREE_PACKAGES)
         # the slot counts come from the working tree's systems, once, for both trees
         slots = run_worker(trees["after"], "slots", work, [])
         extra = ["--repeats", str(args.repeats), "--steps", str(args.steps),

@@ -35,13 +35,14 @@ import argparse
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from source_trees import copy_tree, default_before, describe_head, export_revision
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "results" / "traffic_setup.txt"
@@ -51,29 +52,6 @@ PACKAGES = ("fmus", "orchestrator", "ssp")
 
 
 # ------------------------------------------------------------------ parent: trees and rounds
-def copy_tree(source: Path, target: Path) -> None:
-    ignore = shutil.ignore_patterns("__pycache__", "*.so", "*.pyc")
-    for package in PACKAGES:
-        shutil.copytree(source / package, target / package, ignore=ignore)
-
-
-def export_revision(rev: str, target: Path) -> str:
-    """The sources of git revision ``rev`` into ``target``; returns its hash."""
-    full = subprocess.run(["git", "-C", str(REPO), "rev-parse", rev], check=True,
-                          capture_output=True, text=True).stdout.strip()  # fmt: skip
-    target.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", full, *PACKAGES],
-                             check=True, capture_output=True).stdout  # fmt: skip
-    subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
-    return full
-
-
-def default_before() -> str:
-    done = subprocess.run(["git", "-C", str(REPO), "merge-base", "HEAD", "main"],
-                          capture_output=True, text=True)  # fmt: skip
-    return done.stdout.strip() if done.returncode == 0 else "HEAD"
-
-
 def run_worker(tree: Path, work: Path, round_: int, repeats: int) -> dict[str, float]:
     out = work / f"{tree.name}-{round_}.json"
     cmd = [sys.executable, __file__, "--worker", str(tree), "--work", str(work), "--json",
@@ -137,13 +115,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_traffic_setup_") as tmp:
         work = Path(tmp)
         trees = {"before": work / "before", "after": work / "after"}
-        full = export_revision(rev, trees["before"])
-        copy_tree(REPO, trees["after"])
-        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain", *PACKAGES],
-                               capture_output=True, text=True).stdout.strip()  # fmt: skip
-        head += " with uncommitted changes" if dirty else ""
+        full = export_revision(rev, trees["before"], PACKAGES)
+        copy_tree(REPO, trees["after"], PACKAGES)
+        head = describe_head(PACKAGES)
         results: dict[str, dict[str, float]] = {"before": {}, "after": {}}
         info: dict[str, dict[str, Any]] = {}
         for round_ in range(args.rounds):
