@@ -103,12 +103,25 @@ def _variable_type(v: Any) -> str:
 
 
 class FmuDescription:
-    """The parts of an FMU's modelDescription the master uses, read once per file."""
+    """The parts of an FMU's modelDescription the master uses, read once per file (and
+    version of it) per process: a study describes the same FMUs for every case."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         if not self.path.is_file():
             raise VbiError(f"{self.path}: FMU file not found")
+        stat = self.path.stat()
+        key = (self.path.resolve(), stat.st_mtime_ns, stat.st_size)
+        known = _DESCRIBED.get(key)
+        if known is None:
+            self._read()
+            _DESCRIBED[key] = {k: v for k, v in vars(self).items() if k != "path"}
+        else:
+            vars(self).update(known)
+        #: an instance returned fmi2Fatal: no function of this FMU may be called again
+        self.fatal = False
+
+    def _read(self) -> None:
         if not zipfile.is_zipfile(self.path):
             raise VbiError(f"{self.path}: not an FMU (not a zip archive)")
         version = _fmi_version(self.path)
@@ -161,8 +174,6 @@ class FmuDescription:
                 items,
             )
         self.feedthrough_outputs = _feedthrough_outputs(md)
-        #: an instance returned fmi2Fatal: no function of this FMU may be called again
-        self.fatal = False
 
     def variable(self, name: str, where: str = "") -> Variable:
         """The variable called ``name``, or a VbiError naming the FMU and the variable."""
@@ -172,6 +183,9 @@ class FmuDescription:
             raise VbiError(
                 f"{where or self.path.name}: FMU {self.path.name} has no variable {name!r}"
             ) from None
+
+
+_DESCRIBED: dict[tuple[Path, int, int], dict[str, Any]] = {}
 
 
 # One FMI 2.0 callback struct and logger for the whole process. fmpy's printf-formatting

@@ -324,10 +324,11 @@ class CoSimulation:
         scc_order = _topological(
             list(range(len(sccs))), dag, key=lambda i: min(names.index(n) for n in sccs[i])
         )
+        through = {name for name in names if self._feeds_through(name)}
         hard = {
             (c.start_element, c.end_element)
             for c in self.system.connections
-            if self._feeds_through(c.end_element)
+            if c.end_element in through
         }
         order: list[str] = []
         for i in scc_order:

@@ -23,6 +23,8 @@ w(x) + y * theta_x(x): a right-handed twist lifts the left (+y) edge.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -106,13 +108,16 @@ class BridgeModel:
         modes: Modes,
         mesh: Mesh | None,
         compiled: bool = True,
+        ops: ReducedOperators | None = None,
     ) -> None:
         self.params = params
         self.node_x = node_x
         self.modes = modes
         self.mesh = mesh
         self.n_dof = NDOF_NODE * len(node_x)
-        self.ops: ReducedOperators = reduced_operators(params, node_x, modes, mesh)
+        if ops is None:
+            ops = reduced_operators(params, node_x, modes, mesh)
+        self.ops: ReducedOperators = ops
         self.span_mid_x = self.ops.mid_x
         n, n_spans = len(modes.freq_hz), len(params.spans)
         self._omega2 = self.ops.omega2
@@ -143,8 +148,8 @@ class BridgeModel:
     ) -> BridgeModel:
         """FE model from parameters (defaults: the 5-span bridge), with keyword overrides."""
         p = replace(params or BridgeParams(), **overrides)
-        mesh = assemble(p)
-        return cls(p, mesh.node_x, solve_modes(mesh, p), mesh, compiled)
+        mesh, modes, ops = _fe_model(p)
+        return cls(p, mesh.node_x, modes, mesh, compiled, ops)
 
     @classmethod
     def from_modal_csv(
@@ -526,3 +531,19 @@ def modal_at(ops: ReducedOperators, op: PointOperator, q: np.ndarray, which: str
 
 
 __all__ = ["BridgeModel", "BridgeParams", "Loads", "Modes", "Response"]
+
+
+@functools.lru_cache(maxsize=4)
+def _fe_model(params: BridgeParams) -> tuple[Mesh, Modes, ReducedOperators]:
+    """The FE mesh, its modes and the reduced tables of ``params``, built once per process:
+    a study builds the same bridge for every case and for its static twin. The arrays are
+    made read-only, as the models that share them only read them."""
+    mesh = assemble(params)
+    modes = solve_modes(mesh, params)
+    ops = reduced_operators(params, mesh.node_x, modes, mesh)
+    for part in (mesh, modes, ops):
+        for field in dataclasses.fields(part):
+            value = getattr(part, field.name)
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+    return mesh, modes, ops

@@ -36,6 +36,7 @@ Units: x and y in m, n in cycle/m, r in m, dr/dx dimensionless.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -212,15 +213,26 @@ def _assemble(
 ) -> np.ndarray:
     """coef (T, K) from frequencies, their powers (m^2), phases (T, K) and coherence model."""
     amp = np.sqrt(2.0 * power)
+    low = _coherence_factor(n.tobytes(), track_y.tobytes(), model, psd.w)  # (K, T, T)
+    waves = np.exp(1j * theta)  # (T, K)
+    mixed = np.einsum("kij,jk->ik", low, waves)
+    return amp[None, :] * mixed
+
+
+@functools.lru_cache(maxsize=8)
+def _coherence_factor(n_bytes: bytes, track_bytes: bytes, model: str, w: float) -> np.ndarray:
+    """The lower Cholesky factors (K, T, T) of the tracks' coherence matrices at the
+    frequencies n (their float64 bytes), read-only: one road's levels and seeds share them,
+    so a study computes them once per process."""
+    n, track_y = np.frombuffer(n_bytes), np.frombuffer(track_bytes)
     t = track_y.size
     g = np.empty((n.size, t, t))
     for i in range(t):
         for j in range(t):
-            g[:, i, j] = coherence(n, track_y[i] - track_y[j], model, psd.w)
-    low = _cholesky_psd(g)  # (K, T, T)
-    waves = np.exp(1j * theta)  # (T, K)
-    mixed = np.einsum("kij,jk->ik", low, waves)
-    return amp[None, :] * mixed
+            g[:, i, j] = coherence(n, track_y[i] - track_y[j], model, w)
+    low = _cholesky_psd(g)
+    low.setflags(write=False)
+    return low
 
 
 def _check_tracks(track_y: np.ndarray | list[float] | float, model: str) -> np.ndarray:

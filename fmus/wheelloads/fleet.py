@@ -156,8 +156,14 @@ class Fleet:
         self.deck = np.zeros((4, n))
         self.deck_age = 0.0
         self._deck_seen = np.zeros((4, n))  # the deck values deck_age is counted from
+        self._deck_differs = np.zeros((4, n), dtype=bool)  # scratch of deck_changed
         self._x = np.zeros(len(self.models))  # each slot's front axle at the last step, m
         self._active = np.zeros(len(self.models), dtype=bool)  # the vehicles on the road
+        # the slots active now and those stepping (on the road before and after), with the
+        # int8 views the kernel reads: buffers, so that no step makes arrays for the kernel
+        self._now = np.zeros(len(self.models), dtype=bool)
+        self._stepping = np.zeros(len(self.models), dtype=bool)
+        self._now8, self._stepping8 = self._now.view(np.int8), self._stepping.view(np.int8)
         # wheel-steps in the air and wheel-steps counted, while a wheel is on count_on (m)
         self.counts = np.zeros(2, dtype=np.int64)
         self.count_on: tuple[float, float] = (0.0, math.inf)
@@ -195,7 +201,8 @@ class Fleet:
     def deck_changed(self) -> bool:
         """Whether the deck values differ from those ``deck_age`` counts from; if so, they are
         taken as the deck now (age 0)."""
-        if np.array_equal(self.deck, self._deck_seen):
+        # a != b and any, into a buffer: array_equal's checks cost more than the comparison
+        if not np.not_equal(self.deck, self._deck_seen, out=self._deck_differs).any():
             return False
         self._deck_seen[:] = self.deck
         self.deck_age = 0.0
@@ -256,13 +263,14 @@ class Fleet:
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"{self.component}: step size dt = {dt!r} s must be > 0")
         n_sub = max(1, math.ceil(dt / self.config.substep - 1e-9))
-        active = np.asarray(active, dtype=bool)
+        np.copyto(self._now, active, casting="unsafe")  # as bool: nonzero is active
+        active = self._now
         if not self.config.dynamics:
             self._x[:], self._active[:] = x, active
             self._write(active, x, v, y)
             return
         self.deck_changed()
-        stepping = active & self._active  # on the road before and after: they drive
+        stepping = np.logical_and(active, self._active, out=self._stepping)  # they drive
         for k in np.flatnonzero(active != self._active):  # arrivals and departures
             if active[k]:
                 self._activate(k, float(x[k]), float(v[k]), float(y[k]))
@@ -270,7 +278,7 @@ class Fleet:
                 self.models[k].deactivate()
         self._active[:] = active
         if self.kernel is not None:
-            bad = self.kernel.step(stepping.view(np.int8), self._x, x, v, y, dt / n_sub, n_sub)
+            bad = self.kernel.step(self._stepping8, self._x, x, v, y, dt / n_sub, n_sub)
             if bad:
                 self._python_step(stepping, x, v, y, dt, n_sub, only=bad - 1)  # names it
         else:
@@ -284,7 +292,8 @@ class Fleet:
         the loads now are on the deck now); wheel-steps are not counted again."""
         if not self.config.dynamics or not self.deck_changed():
             return False
-        self._write(np.asarray(active, dtype=bool), x, v, y, count=False)
+        np.copyto(self._now, active, casting="unsafe")
+        self._write(self._now, x, v, y, count=False)
         return True
 
     def _python_step(self, stepping: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
@@ -308,7 +317,8 @@ class Fleet:
         if not self.config.dynamics:
             self._write_static(active, x, y)
             return
-        if self.kernel is not None and not self.kernel.write(active.view(np.int8), x, v, y, count):
+        flags = self._now8 if active is self._now else active.view(np.int8)
+        if self.kernel is not None and not self.kernel.write(flags, x, v, y, count):
             return
         lo, hi = self.count_on
         for k, model in enumerate(self.models):

@@ -73,6 +73,9 @@ class FleetKernel(compiled.Binding):
         self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _D, _I], _I)
         self._write = self.library.function("fleet_write", [_P, _P, _P, _P, _P, _I], _I)
         self._h = -1.0
+        # the data addresses of the arrays passed per call, by identity: the FMU passes the
+        # same input arrays every step, and .ctypes.data costs a microsecond and more apiece
+        self._addresses: dict[int, tuple[np.ndarray, int]] = {}
 
     def bind_outputs(self) -> None:
         """Point the struct at the fleet's output and deck arrays (updated in place)."""
@@ -93,8 +96,8 @@ class FleetKernel(compiled.Binding):
             if stepping[k]:
                 models[k].kernel.use(h, float(v[k]))
         self.struct.deck_age = self.fleet.deck_age
-        return self._step(self._ref, stepping.ctypes.data, x0.ctypes.data, x1.ctypes.data,
-                          v.ctypes.data, y.ctypes.data, h, n_sub)  # fmt: skip
+        at = self._address
+        return self._step(self._ref, at(stepping), at(x0), at(x1), at(v), at(y), h, n_sub)
 
     def write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
               count: bool = True) -> int:  # fmt: skip
@@ -102,5 +105,17 @@ class FleetKernel(compiled.Binding):
         s = self.struct
         s.count_lo, s.count_hi = self.fleet.count_on
         s.deck_age = self.fleet.deck_age
-        return self._write(self._ref, active.ctypes.data, x.ctypes.data, v.ctypes.data,
-                           y.ctypes.data, int(count))  # fmt: skip
+        at = self._address
+        return self._write(self._ref, at(active), at(x), at(v), at(y), int(count))
+
+    def _address(self, array: np.ndarray) -> int:
+        """The data address of ``array`` (C-contiguous), looked up by the array's identity."""
+        known = self._addresses.get(id(array))
+        if known is not None and known[0] is array:
+            return known[1]
+        if not array.flags.c_contiguous:
+            raise ValueError("FleetKernel: arrays passed to the kernel must be C-contiguous")
+        if len(self._addresses) > 64:  # arrays made per call: keep the lookup small
+            self._addresses.clear()
+        self._addresses[id(array)] = (array, array.ctypes.data)
+        return array.ctypes.data
