@@ -16,18 +16,6 @@
 
 enum { PX, PY, R, DRDX, X0, LENGTH, HEIGHT };
 
-typedef struct Model {
-    double r[N_REAL];
-    int i[N_INTEGER];
-    int b[N_BOOLEAN];
-    char message[200];
-} Model;
-
-static void model_defaults(Model *m);
-static const char *model_initialize(Model *m);
-static void model_outputs(Model *m);
-static const char *model_step(Model *m, double t, double h);
-
 #include "fmi2_glue.h"
 
 static const double PI = 3.14159265358979323846;
@@ -41,13 +29,10 @@ static void model_defaults(Model *m) {
 
 static const char *model_initialize(Model *m) {
     if (!(isfinite(m->r[LENGTH]) && m->r[LENGTH] > 0.0)) {
-        snprintf(m->message, sizeof m->message,
-                 "BumpRoadC: parameter bump_length = %g must be > 0", m->r[LENGTH]);
-        return m->message;
+        return model_error(m, "BumpRoadC: parameter bump_length = %g must be > 0", m->r[LENGTH]);
     }
     if (!isfinite(m->r[X0]) || !isfinite(m->r[HEIGHT])) {
-        snprintf(m->message, sizeof m->message, "BumpRoadC: bump_x0 and bump_height must be finite");
-        return m->message;
+        return model_error(m, "BumpRoadC: bump_x0 and bump_height must be finite");
     }
     return NULL;
 }
@@ -66,9 +51,7 @@ static void model_outputs(Model *m) {
 static const char *model_step(Model *m, double t, double h) {
     (void)t, (void)h;
     if (!isfinite(m->r[PX])) {
-        snprintf(m->message, sizeof m->message, "BumpRoadC: input point[1].x = %g is not finite",
-                 m->r[PX]);
-        return m->message;
+        return model_error(m, "BumpRoadC: input point[1].x = %g is not finite", m->r[PX]);
     }
     return NULL; /* no state: the road is a function of position */
 }

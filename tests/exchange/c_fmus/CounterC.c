@@ -28,19 +28,10 @@ enum { FRACTION, TIME, U };
 enum { LIMIT, ON_LIMIT, COUNT };
 enum { DONE };
 
-typedef struct Model {
-    double r[N_REAL];
-    int i[N_INTEGER];
-    int b[N_BOOLEAN];
-    int terminated;       /* fmi2Terminated */
-    double last_time;     /* fmi2LastSuccessfulTime */
-    int worst;            /* the worst status returned so far */
-    char message[200];
-} Model;
-
-static void model_defaults(Model *m);
-static const char *model_initialize(Model *m);
-static void model_outputs(Model *m);
+#define MODEL_FIELDS                                                                  \
+    int terminated;   /* fmi2Terminated */                                            \
+    double last_time; /* fmi2LastSuccessfulTime */                                    \
+    int worst;        /* the worst status returned so far */
 
 #include "fmi2_glue.h"
 
@@ -51,14 +42,10 @@ static void model_defaults(Model *m) {
 
 static const char *model_initialize(Model *m) {
     if (m->i[ON_LIMIT] < 0 || m->i[ON_LIMIT] > 5) {
-        snprintf(m->message, sizeof m->message, "CounterC: on_limit = %d must be 0..5",
-                 m->i[ON_LIMIT]);
-        return m->message;
+        return model_error(m, "CounterC: on_limit = %d must be 0..5", m->i[ON_LIMIT]);
     }
     if (!(m->r[FRACTION] >= 0.0 && m->r[FRACTION] <= 1.0)) {
-        snprintf(m->message, sizeof m->message, "CounterC: fraction = %g must be in [0, 1]",
-                 m->r[FRACTION]);
-        return m->message;
+        return model_error(m, "CounterC: fraction = %g must be in [0, 1]", m->r[FRACTION]);
     }
     return NULL;
 }
@@ -132,43 +119,23 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2OK;
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    Instance *inst = (Instance *)c;
-    police(inst, "fmi2GetStatus", 0);
-    if (s != fmi2DoStepStatus) return fmi2Discard;
-    *value = inst->model.worst == (int)fmi2Pending ? fmi2Pending : fmi2OK;
-    return fmi2OK;
-}
+/* a status inquiry answered for the one kind `kind` (fmi2Discard for any other) */
+#define ANSWER_STATUS(function, type, kind, answer)                                           \
+    fmi2Status function(fmi2Component c, const fmi2StatusKind s, type *value) {               \
+        Instance *inst = (Instance *)c;                                                       \
+        police(inst, #function, 0);                                                           \
+        if (s != kind) return fmi2Discard;                                                    \
+        *value = answer;                                                                      \
+        return fmi2OK;                                                                        \
+    }
 
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    Instance *inst = (Instance *)c;
-    police(inst, "fmi2GetRealStatus", 0);
-    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
-    *value = inst->model.last_time;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s;
-    police((Instance *)c, "fmi2GetIntegerStatus", 0);
-    *value = 0;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    Instance *inst = (Instance *)c;
-    police(inst, "fmi2GetBooleanStatus", 0);
-    if (s != fmi2Terminated) return fmi2Discard;
-    *value = inst->model.terminated ? fmi2True : fmi2False;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s;
-    police((Instance *)c, "fmi2GetStringStatus", 0);
-    *value = "";
-    return fmi2Discard;
-}
+ANSWER_STATUS(fmi2GetStatus, fmi2Status, fmi2DoStepStatus,
+              inst->model.worst == (int)fmi2Pending ? fmi2Pending : fmi2OK)
+ANSWER_STATUS(fmi2GetRealStatus, fmi2Real, fmi2LastSuccessfulTime, inst->model.last_time)
+ANSWER_STATUS(fmi2GetBooleanStatus, fmi2Boolean, fmi2Terminated,
+              inst->model.terminated ? fmi2True : fmi2False)
+NO_STATUS(fmi2GetIntegerStatus, fmi2Integer, 0)
+NO_STATUS(fmi2GetStringStatus, fmi2String, "")
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     police((Instance *)c, "fmi2Terminate", 0);

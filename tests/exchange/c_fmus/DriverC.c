@@ -14,18 +14,6 @@ enum { SY, SX, SV, X0, SPEED, TIME };
 enum { STYPE, SLANE, LANE, TYPE };
 enum { SACTIVE };
 
-typedef struct Model {
-    double r[N_REAL];
-    int i[N_INTEGER];
-    int b[N_BOOLEAN];
-    char message[200];
-} Model;
-
-static void model_defaults(Model *m);
-static const char *model_initialize(Model *m);
-static void model_outputs(Model *m);
-static const char *model_step(Model *m, double t, double h);
-
 #include "fmi2_glue.h"
 
 static void model_defaults(Model *m) {
@@ -48,14 +36,10 @@ static void model_outputs(Model *m) {
 
 static const char *model_initialize(Model *m) {
     if (!(isfinite(m->r[SPEED]) && m->r[SPEED] >= 0.0)) {
-        snprintf(m->message, sizeof m->message, "DriverC: parameter speed = %g must be >= 0",
-                 m->r[SPEED]);
-        return m->message;
+        return model_error(m, "DriverC: parameter speed = %g must be >= 0", m->r[SPEED]);
     }
     if (m->i[LANE] != 1 && m->i[LANE] != 2) {
-        snprintf(m->message, sizeof m->message, "DriverC: parameter lane = %d must be 1 or 2",
-                 m->i[LANE]);
-        return m->message;
+        return model_error(m, "DriverC: parameter lane = %d must be 1 or 2", m->i[LANE]);
     }
     m->r[TIME] = 0.0;
     return NULL;

@@ -17,18 +17,6 @@
 
 enum { M, K, C, KC, X0, V0, F_IN, X_IN, XX, VV, F_OUT };
 
-typedef struct Model {
-    double r[N_REAL];
-    int i[N_INTEGER];
-    int b[N_BOOLEAN];
-    char message[200];
-} Model;
-
-static void model_defaults(Model *m);
-static const char *model_initialize(Model *m);
-static void model_outputs(Model *m);
-static const char *model_step(Model *m, double t, double h);
-
 #include "fmi2_glue.h"
 
 static void model_defaults(Model *m) {
@@ -42,10 +30,8 @@ static const char *model_initialize(Model *m) {
     int k;
     for (k = M; k <= KC; k++) {
         if (!isfinite(m->r[k]) || m->r[k] < 0.0 || (k == M && m->r[k] == 0.0)) {
-            snprintf(m->message, sizeof m->message,
-                     "OscillatorC: parameter %s = %g must be finite and >= 0 (m > 0)", names[k],
-                     m->r[k]);
-            return m->message;
+            return model_error(m, "OscillatorC: parameter %s = %g must be finite and >= 0 (m > 0)",
+                               names[k], m->r[k]);
         }
     }
     m->r[XX] = m->r[X0];

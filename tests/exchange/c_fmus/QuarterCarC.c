@@ -31,18 +31,8 @@ enum {
 };
 enum { ACTIVE };
 
-typedef struct Model {
-    double r[N_REAL];
-    int i[N_INTEGER];
-    int b[N_BOOLEAN];
-    int was_active;
-    char message[256];
-} Model;
-
-static void model_defaults(Model *m);
-static const char *model_initialize(Model *m);
-static void model_outputs(Model *m);
-static const char *model_step(Model *m, double t, double h);
+#define MODEL_MESSAGE_SIZE 256
+#define MODEL_FIELDS int was_active;
 
 #include "fmi2_glue.h"
 
@@ -85,10 +75,8 @@ static const char *check_parameters(Model *m) {
         double value = m->r[k];
         int may_be_zero = (k == CS || k == CT);
         if (!isfinite(value) || value < 0.0 || (!may_be_zero && value == 0.0)) {
-            snprintf(m->message, sizeof m->message,
-                     "QuarterCarC: parameter %s = %g must be finite and %s", names[k - MS],
-                     value, may_be_zero ? ">= 0" : "> 0");
-            return m->message;
+            return model_error(m, "QuarterCarC: parameter %s = %g must be finite and %s",
+                               names[k - MS], value, may_be_zero ? ">= 0" : "> 0");
         }
     }
     return NULL;
@@ -135,15 +123,11 @@ static const char *model_step(Model *m, double t, double h) {
     (void)t;
     for (k = X; k <= DECK_V; k++) {
         if (!isfinite(m->r[k])) {
-            snprintf(m->message, sizeof m->message, "QuarterCarC: input %s = %g is not finite",
-                     inputs[k], m->r[k]);
-            return m->message;
+            return model_error(m, "QuarterCarC: input %s = %g is not finite", inputs[k], m->r[k]);
         }
     }
     if (m->r[V] < 0.0) {
-        snprintf(m->message, sizeof m->message, "QuarterCarC: input v = %g m/s must be >= 0",
-                 m->r[V]);
-        return m->message;
+        return model_error(m, "QuarterCarC: input v = %g m/s must be >= 0", m->r[V]);
     }
     if (!m->b[ACTIVE]) {
         m->was_active = 0;

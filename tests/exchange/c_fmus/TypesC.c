@@ -23,19 +23,6 @@ enum { OFFSET, N_IN, N, K, LEVEL, LEVEL_OUT };
 enum { INVERT, B_IN, B };
 enum { PREFIX, S_IN, S };
 
-typedef struct Model {
-    double r[N_REAL];
-    int i[N_INTEGER];
-    int b[N_BOOLEAN];
-    char s[N_STRING][256];
-    char message[200];
-} Model;
-
-static void model_defaults(Model *m);
-static const char *model_initialize(Model *m);
-static void model_outputs(Model *m);
-static const char *model_step(Model *m, double t, double h);
-
 #include "fmi2_glue.h"
 
 static void model_defaults(Model *m) {
@@ -57,9 +44,7 @@ static void compute(Model *m) {
 
 static const char *model_initialize(Model *m) {
     if (m->i[LEVEL] != 1 && m->i[LEVEL] != 2) {
-        snprintf(m->message, sizeof m->message, "TypesC: level = %d must be 1 or 2",
-                 m->i[LEVEL]);
-        return m->message;
+        return model_error(m, "TypesC: level = %d must be 1 or 2", m->i[LEVEL]);
     }
     m->i[K] = 0;
     compute(m);

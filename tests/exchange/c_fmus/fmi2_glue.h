@@ -5,15 +5,23 @@
  *
  *   MODEL_GUID                      the guid of its modelDescription.xml
  *   N_REAL, N_INTEGER, N_BOOLEAN    number of variables of each type (value reference = index)
- *   struct Model { double r[N_REAL]; int i[N_INTEGER]; int b[N_BOOLEAN]; ... }
- *                                   plain data only, so that FMU state is a copy of the struct
+ *
+ * and after it:
+ *
  *   model_defaults(Model *)         start values
  *   model_initialize(Model *)       after parameters are set; returns an error text or NULL
  *   model_outputs(Model *)          recompute outputs that depend directly on inputs
  *   model_step(Model *, t, h)       one communication step; returns an error text or NULL
  *
+ * This header declares them and defines the model's data, struct Model: the variables
+ * r[N_REAL], i[N_INTEGER], b[N_BOOLEAN] (and s[N_STRING], below), a buffer message[] for the
+ * error texts the model returns (model_error fills it), and the model's own fields. Plain data
+ * only, so that FMU state is a copy of the struct.
+ *
  * Optional, also before including this header:
  *
+ *   MODEL_FIELDS                    the model's own fields of struct Model (its other state)
+ *   MODEL_MESSAGE_SIZE              the size of message[] (default 200)
  *   N_STRING                        String variables (value reference = index): the model
  *                                   then has char s[N_STRING][VBI_STRING_SIZE] in Model; a
  *                                   string set longer than that is refused (fmi2Error)
@@ -43,6 +51,42 @@
 #ifndef VBI_STRING_SIZE
 #define VBI_STRING_SIZE 256
 #endif
+#ifndef MODEL_MESSAGE_SIZE
+#define MODEL_MESSAGE_SIZE 200
+#endif
+#ifndef MODEL_FIELDS
+#define MODEL_FIELDS
+#endif
+
+typedef struct Model {
+    double r[N_REAL];
+    int i[N_INTEGER];
+    int b[N_BOOLEAN];
+#ifdef N_STRING
+    char s[N_STRING][VBI_STRING_SIZE];
+#endif
+    MODEL_FIELDS
+    char message[MODEL_MESSAGE_SIZE];
+} Model;
+
+static void model_defaults(Model *m);
+static const char *model_initialize(Model *m);
+static void model_outputs(Model *m);
+#ifndef MODEL_OWN_STEP
+static const char *model_step(Model *m, double t, double h);
+#endif
+
+/* the error text a model function returns: printf-formatted into the model's message[] */
+static const char *model_error(Model *m, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+
+static const char *model_error(Model *m, const char *fmt, ...) {
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(m->message, sizeof m->message, fmt, args);
+    va_end(args);
+    return m->message;
+}
 
 typedef struct {
     Model model;
@@ -164,86 +208,43 @@ fmi2Status fmi2Reset(fmi2Component c) {
     for (k = 0; k < nvr; k++)                                                  \
         if (vr[k] >= (limit)) return fail(inst, __func__, "value reference out of range");
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[]) {
-    Instance *inst = (Instance *)c;
-    size_t k;
-    CHECK_VR(N_REAL)
-    refresh(inst);
-    for (k = 0; k < nvr; k++) value[k] = inst->model.r[vr[k]];
-    return fmi2OK;
-}
+/* fmi2Get<Type>: the model's array `field` at the value references, outputs refreshed first */
+#define GET_VALUES(function, type, limit, field)                                              \
+    fmi2Status function(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,           \
+                        type value[]) {                                                       \
+        Instance *inst = (Instance *)c;                                                       \
+        size_t k;                                                                             \
+        CHECK_VR(limit)                                                                       \
+        refresh(inst);                                                                        \
+        for (k = 0; k < nvr; k++) value[k] = inst->model.field[vr[k]];                        \
+        return fmi2OK;                                                                        \
+    }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[]) {
-    Instance *inst = (Instance *)c;
-    size_t k;
-    CHECK_VR(N_INTEGER)
-    refresh(inst);
-    for (k = 0; k < nvr; k++) value[k] = inst->model.i[vr[k]];
-    return fmi2OK;
-}
+/* fmi2Set<Type>: into the model's array `field`, each value through `convert` */
+#define SET_VALUES(function, type, limit, field, convert)                                     \
+    fmi2Status function(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,           \
+                        const type value[]) {                                                 \
+        Instance *inst = (Instance *)c;                                                       \
+        size_t k;                                                                             \
+        CHECK_VR(limit)                                                                       \
+        for (k = 0; k < nvr; k++) inst->model.field[vr[k]] = convert(value[k]);               \
+        inst->dirty = 1;                                                                      \
+        return fmi2OK;                                                                        \
+    }
 
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[]) {
-    Instance *inst = (Instance *)c;
-    size_t k;
-    CHECK_VR(N_BOOLEAN)
-    refresh(inst);
-    for (k = 0; k < nvr; k++) value[k] = inst->model.b[vr[k]];
-    return fmi2OK;
-}
+#define AS_IS(value) (value)
+#define AS_BOOLEAN(value) ((value) ? fmi2True : fmi2False)
 
-#ifdef N_STRING
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[]) {
-    Instance *inst = (Instance *)c;
-    size_t k;
-    CHECK_VR(N_STRING)
-    refresh(inst);
-    for (k = 0; k < nvr; k++) value[k] = inst->model.s[vr[k]];
-    return fmi2OK;
-}
-#else
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[]) {
-    (void)vr, (void)value;
-    if (nvr == 0) return fmi2OK;
-    return fail((Instance *)c, "fmi2GetString", "this FMU has no String variables");
-}
-#endif
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
-    Instance *inst = (Instance *)c;
-    size_t k;
-    CHECK_VR(N_REAL)
-    for (k = 0; k < nvr; k++) inst->model.r[vr[k]] = value[k];
-    inst->dirty = 1;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
-    Instance *inst = (Instance *)c;
-    size_t k;
-    CHECK_VR(N_INTEGER)
-    for (k = 0; k < nvr; k++) inst->model.i[vr[k]] = value[k];
-    inst->dirty = 1;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
-    Instance *inst = (Instance *)c;
-    size_t k;
-    CHECK_VR(N_BOOLEAN)
-    for (k = 0; k < nvr; k++) inst->model.b[vr[k]] = value[k] ? fmi2True : fmi2False;
-    inst->dirty = 1;
-    return fmi2OK;
-}
+GET_VALUES(fmi2GetReal, fmi2Real, N_REAL, r)
+GET_VALUES(fmi2GetInteger, fmi2Integer, N_INTEGER, i)
+GET_VALUES(fmi2GetBoolean, fmi2Boolean, N_BOOLEAN, b)
+SET_VALUES(fmi2SetReal, fmi2Real, N_REAL, r, AS_IS)
+SET_VALUES(fmi2SetInteger, fmi2Integer, N_INTEGER, i, AS_IS)
+SET_VALUES(fmi2SetBoolean, fmi2Boolean, N_BOOLEAN, b, AS_BOOLEAN)
 
 #ifdef N_STRING
+GET_VALUES(fmi2GetString, fmi2String, N_STRING, s)
+
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     Instance *inst = (Instance *)c;
@@ -258,12 +259,17 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return fmi2OK;
 }
 #else
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
-    (void)vr, (void)value;
-    if (nvr == 0) return fmi2OK;
-    return fail((Instance *)c, "fmi2SetString", "this FMU has no String variables");
-}
+/* a model without String variables: an empty get or set is fine, any other an error */
+#define NO_STRINGS(function, type)                                                            \
+    fmi2Status function(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,           \
+                        type value[]) {                                                       \
+        (void)vr, (void)value;                                                                \
+        if (nvr == 0) return fmi2OK;                                                          \
+        return fail((Instance *)c, #function, "this FMU has no String variables");            \
+    }
+
+NO_STRINGS(fmi2GetString, fmi2String)
+NO_STRINGS(fmi2SetString, const fmi2String)
 #endif
 
 /* ------------------------------------------------------------------ FMU state: a copy */
@@ -328,6 +334,16 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 }
 
 /* ------------------------------------------------------------------ co-simulation */
+/* fmi2Get<Kind>Status with nothing to tell (no asynchronous step): `none` and fmi2Discard;
+ * a model with its own step uses it for the kinds it does not answer */
+#define NO_STATUS(function, type, none)                                                       \
+    fmi2Status function(fmi2Component c, const fmi2StatusKind s, type *value) {               \
+        GUARD((Instance *)c);                                                                 \
+        (void)s;                                                                              \
+        *value = none;                                                                        \
+        return fmi2Discard;                                                                   \
+    }
+
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
@@ -359,35 +375,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 
 fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)c, (void)s;
-    *value = fmi2OK;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    (void)c, (void)s;
-    *value = 0.0;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)c, (void)s;
-    *value = 0;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    (void)c, (void)s;
-    *value = fmi2False;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)c, (void)s;
-    *value = "";
-    return fmi2Discard;
-}
+NO_STATUS(fmi2GetStatus, fmi2Status, fmi2OK)
+NO_STATUS(fmi2GetRealStatus, fmi2Real, 0.0)
+NO_STATUS(fmi2GetIntegerStatus, fmi2Integer, 0)
+NO_STATUS(fmi2GetBooleanStatus, fmi2Boolean, fmi2False)
+NO_STATUS(fmi2GetStringStatus, fmi2String, "")
 #endif /* MODEL_OWN_STEP */
 
 #endif /* VBI_FMI2_GLUE_H */
