@@ -41,14 +41,13 @@ import ctypes
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from source_trees import copy_tree, default_before, describe_head, export_revision
+from source_trees import before_after_parser, merge_best, prepare_trees, run_child
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "results" / "road_traffic_step.txt"
@@ -88,16 +87,9 @@ class TrafficFloor(Traffic):
 # ------------------------------------------------------------------ parent: trees and rounds
 def run_worker(tree: Path, task: str, workdir: Path, extra: list[str]) -> dict[str, Any]:
     out = workdir / f"{task}-{tree.name}.json"
-    cmd = [sys.executable, __file__, "--worker", task, "--tree", str(tree), "--work", str(workdir),
-           "--json", str(out), *extra]  # fmt: skip
-    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
-    subprocess.run(cmd, check=True, env=env, cwd=str(tree))
-    return json.loads(out.read_text())
-
-
-def merge_best(best: dict[str, float], new: dict[str, float]) -> None:
-    for key, value in new.items():
-        best[key] = min(best.get(key, math.inf), value)
+    args = ["--worker", task, "--tree", str(tree), "--work", str(workdir), "--json", str(out),
+            *extra]  # fmt: skip
+    return run_child(__file__, tree, out, args)
 
 
 def table(results: dict[str, dict[str, float]], meta: dict[str, Any]) -> list[str]:
@@ -140,27 +132,17 @@ def table(results: dict[str, dict[str, float]], meta: dict[str, Any]) -> list[st
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", default=None, help="git revision (default: merge-base main)")
-    parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser = before_after_parser(__doc__.splitlines()[0], rounds=3, repeats=5)
     parser.add_argument("--steps", type=int, default=1000, help="a multiple of 1000: whole CA s")
-    parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--tree", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--work", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--json", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--slots", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         worker(args)
         return
-    rev = args.before or default_before()
     with tempfile.TemporaryDirectory(prefix="bench_road_traffic_") as tmp:
         work = Path(tmp)
-        trees = {"before": work / "before", "after": work / "after"}
-        full = export_revision(rev, trees["before"], TREE_PACKAGES)
-        copy_tree(REPO, trees["after"], TREE_PACKAGES)
-        head = describe_head(TREE_PACKAGES)
+        trees, full, head = prepare_trees(args.before, work, TREE_PACKAGES)
         # the slot counts come from the working tree's systems, once, for both trees
         slots = run_worker(trees["after"], "slots", work, [])
         extra = ["--repeats", str(args.repeats), "--steps", str(args.steps),

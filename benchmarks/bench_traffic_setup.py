@@ -35,14 +35,13 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from source_trees import copy_tree, default_before, describe_head, export_revision
+from source_trees import before_after_parser, merge_best, prepare_trees, run_child
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "results" / "traffic_setup.txt"
@@ -54,12 +53,9 @@ PACKAGES = ("fmus", "orchestrator", "ssp")
 # ------------------------------------------------------------------ parent: trees and rounds
 def run_worker(tree: Path, work: Path, round_: int, repeats: int) -> dict[str, float]:
     out = work / f"{tree.name}-{round_}.json"
-    cmd = [sys.executable, __file__, "--worker", str(tree), "--work", str(work), "--json",
-           str(out), "--round", str(round_), "--repeats", str(repeats)]  # fmt: skip
-    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1",
-           "VBI_CACHE": str(work / f"cache-{tree.name}")}  # fmt: skip
-    subprocess.run(cmd, check=True, env=env, cwd=str(tree))
-    return json.loads(out.read_text())
+    args = ["--worker", str(tree), "--work", str(work), "--json", str(out), "--round",
+            str(round_), "--repeats", str(repeats)]  # fmt: skip
+    return run_child(__file__, tree, out, args, {"VBI_CACHE": str(work / f"cache-{tree.name}")})
 
 
 ROWS = [
@@ -99,33 +95,22 @@ def table(results: dict[str, dict[str, float]], meta: dict[str, Any]) -> list[st
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", default=None, help="git revision (default: merge-base main)")
-    parser.add_argument("--rounds", type=int, default=2)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--work", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--json", default=None, help=argparse.SUPPRESS)
+    parser = before_after_parser(__doc__.splitlines()[0], rounds=2, repeats=3)
     parser.add_argument("--round", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         worker(args)
         return
-    rev = args.before or default_before()
     with tempfile.TemporaryDirectory(prefix="bench_traffic_setup_") as tmp:
         work = Path(tmp)
-        trees = {"before": work / "before", "after": work / "after"}
-        full = export_revision(rev, trees["before"], PACKAGES)
-        copy_tree(REPO, trees["after"], PACKAGES)
-        head = describe_head(PACKAGES)
+        trees, full, head = prepare_trees(args.before, work, PACKAGES)
         results: dict[str, dict[str, float]] = {"before": {}, "after": {}}
         info: dict[str, dict[str, Any]] = {}
         for round_ in range(args.rounds):
             for label, tree in trees.items():
                 got = run_worker(tree, work, round_, args.repeats)
                 info[label] = got.pop("info")
-                for key, value in got.items():
-                    results[label][key] = min(results[label].get(key, math.inf), value)
+                merge_best(results[label], got)
     meta = {
         "before": full[:12],
         "after": head,

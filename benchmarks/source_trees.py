@@ -1,18 +1,26 @@
-"""The two source trees a before/after benchmark compares: a git revision and the working tree.
+"""The two source trees a before/after benchmark compares, and the parent's part of running it.
 
 A before/after benchmark (bench_traffic_setup.py, bench_road_traffic_step.py) runs the same
 measurement in child processes on two copies of the sources, side by side in one run: the
 working tree's packages copied as they are (``copy_tree``, uncommitted changes included), and
 those of a git revision (``export_revision``; by default where this branch left main,
-``default_before``). ``describe_head`` names what the "after" tree is.
+``default_before``). ``describe_head`` names what the "after" tree is; ``prepare_trees`` makes
+both. The parent's command line (``before_after_parser``), its child processes
+(``run_child``) and the best time over the rounds (``merge_best``) are the same in each.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import math
+import os
 import shutil
 import subprocess
+import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -49,3 +57,47 @@ def describe_head(packages: Sequence[str]) -> str:
     dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain", *packages],
                            capture_output=True, text=True).stdout.strip()  # fmt: skip
     return head + (f" with uncommitted changes in {', '.join(packages)}" if dirty else "")
+
+
+def prepare_trees(
+    before: str | None, work: Path, packages: Sequence[str]
+) -> tuple[dict[str, Path], str, str]:
+    """The "before" tree (``packages`` of revision ``before``, default ``default_before()``)
+    and the "after" tree (the working tree's) under ``work``: ({"before": its folder, "after":
+    its folder}, the revision's full hash, ``describe_head``)."""
+    trees = {"before": work / "before", "after": work / "after"}
+    full = export_revision(before or default_before(), trees["before"], packages)
+    copy_tree(REPO, trees["after"], packages)
+    return trees, full, describe_head(packages)
+
+
+def before_after_parser(description: str, rounds: int, repeats: int) -> argparse.ArgumentParser:
+    """The options of a before/after benchmark: ``--before``, ``--rounds``, ``--repeats``, and
+    the ``--worker``, ``--work`` and ``--json`` its parent gives its child processes."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--before", default=None, help="git revision (default: merge-base main)")
+    parser.add_argument("--rounds", type=int, default=rounds)
+    parser.add_argument("--repeats", type=int, default=repeats)
+    parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--work", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--json", default=None, help=argparse.SUPPRESS)
+    return parser
+
+
+def run_child(
+    script: str, tree: Path, out: Path, args: Sequence[str], env: dict[str, str] | None = None
+) -> dict[str, Any]:
+    """Run ``script`` with ``args`` in a child process whose working folder is ``tree`` (so
+    that it imports that tree's packages; no bytecode written into it, ``env`` added to the
+    environment) and return the JSON it wrote to ``out``."""
+    cmd = [sys.executable, script, *args]
+    environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", **(env or {})}
+    subprocess.run(cmd, check=True, env=environment, cwd=str(tree))
+    return json.loads(out.read_text())
+
+
+def merge_best(best: dict[str, float], new: dict[str, float]) -> None:
+    """Keep in ``best`` the smaller of its value and ``new``'s of every key of ``new``: the
+    best over the rounds."""
+    for key, value in new.items():
+        best[key] = min(best.get(key, math.inf), value)
