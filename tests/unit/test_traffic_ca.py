@@ -85,16 +85,22 @@ def test_lambda2_zero_is_plain_nasch_draw_for_draw(p):
         assert np.array_equal(state.pos, pos) and np.array_equal(state.vel, vel)
 
 
+def _single_lane_ring(
+    n_cells: int, lam2: float, rho: float, seed: int, steps: int
+) -> tuple[ca.CAParams, ca.CAState, np.random.Generator]:
+    """A single-lane ring of cars of one cell at density rho, stepped ``steps`` times from a
+    start drawn with ``seed``: (params, state, the generator it goes on with)."""
+    params = ca.CAParams(n_cells=n_cells, n_lanes=1, lengths=(1, 1, 1), lambda2=lam2)
+    rng = np.random.default_rng(seed)
+    state = ca.init_ring(params, rho, rng)
+    for _ in range(steps):
+        ca.step(state, params, rng)
+    return params, state, rng
+
+
 def test_lambda2_changes_the_dynamics():
     """The same start and seed with lambda2 > 0 must not give the NaSch trajectory."""
-    runs = []
-    for lam2 in (0.0, 0.05):
-        params = ca.CAParams(n_cells=300, n_lanes=1, lengths=(1, 1, 1), lambda2=lam2)
-        rng = np.random.default_rng(2)
-        state = ca.init_ring(params, 0.2, rng)
-        for _ in range(200):
-            ca.step(state, params, rng)
-        runs.append(state.pos.copy())
+    runs = [_single_lane_ring(300, lam2, 0.2, 2, 200)[1].pos.copy() for lam2 in (0.0, 0.05)]
     assert not np.array_equal(*runs)
 
 
@@ -148,11 +154,7 @@ def test_next_nearest_braking_has_the_mean_of_eq21(v_follower, v_second, scale, 
 def test_next_nearest_braking_lowers_mean_speed_in_dense_traffic():
     speeds = []
     for lam2 in (0.0, 0.1):
-        params = ca.CAParams(n_cells=500, n_lanes=1, lengths=(1, 1, 1), lambda2=lam2)
-        rng = np.random.default_rng(4)
-        state = ca.init_ring(params, 0.25, rng)
-        for _ in range(500):
-            ca.step(state, params, rng)
+        params, state, rng = _single_lane_ring(500, lam2, 0.25, 4, 500)
         v = 0.0
         for _ in range(1000):
             ca.step(state, params, rng)

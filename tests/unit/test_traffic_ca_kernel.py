@@ -71,6 +71,22 @@ def start(params: ca.CAParams, rho: float, seed: int = 7):
     return ca.init_ring(params, rho, ra), ca.init_ring(params, rho, rb), ra, rb
 
 
+def step_both(
+    params: ca.CAParams,
+    ref: ca.CAState,
+    fast: ca.CAState,
+    r_ref: np.random.Generator,
+    r_fast: np.random.Generator,
+    steps: int,
+) -> None:
+    """``steps`` steps of ``ref`` by ``ca.numpy_step`` and of ``fast`` by ``ca.step``, side by
+    side: the two must be the same after every one."""
+    for _ in range(steps):
+        ca.numpy_step(ref, params, r_ref)
+        ca.step(fast, params, r_fast)
+        assert_same(ref, fast, r_ref, r_fast)
+
+
 def test_the_kernel_loads():
     kernel = ca_kernel.load()
     assert kernel.available, kernel.reason
@@ -118,10 +134,7 @@ def test_an_empty_road_draws_only_the_arrivals():
     for params in (ca.CAParams(), ca.CAParams(boundary="open", arrival_prob=0.2)):
         ref, fast = ca.empty_state(), ca.empty_state()
         r_ref, r_fast = np.random.default_rng(2), np.random.default_rng(2)
-        for _ in range(300):
-            ca.numpy_step(ref, params, r_ref)
-            ca.step(fast, params, r_fast)
-            assert_same(ref, fast, r_ref, r_fast)
+        step_both(params, ref, fast, r_ref, r_fast, 300)
         ca.run(fast, params, r_fast, 50)
         ca.run(ref, params, r_ref, 50, compiled=False)
         assert_same(ref, fast, r_ref, r_fast)
@@ -137,10 +150,7 @@ def test_a_given_state_steps_as_numpy_steps_it():
     ref = ca.make_state(params, pos, lane, vtype, vel)
     fast = ref.copy()
     r_ref, r_fast = np.random.default_rng(9), np.random.default_rng(9)
-    for _ in range(500):
-        ca.numpy_step(ref, params, r_ref)
-        ca.step(fast, params, r_fast)
-        assert_same(ref, fast, r_ref, r_fast)
+    step_both(params, ref, fast, r_ref, r_fast, 500)
 
 
 def test_overlapping_vehicles_step_as_numpy_steps_them():
@@ -150,10 +160,7 @@ def test_overlapping_vehicles_step_as_numpy_steps_them():
     good.pos[:] = [4, 5, 20, 2, 3]  # lane 0: a heavy truck over a car's cell
     ref, fast = good.copy(), good.copy()
     r_ref, r_fast = np.random.default_rng(4), np.random.default_rng(4)
-    for _ in range(40):
-        ca.numpy_step(ref, params, r_ref)
-        ca.step(fast, params, r_fast)
-        assert_same(ref, fast, r_ref, r_fast)
+    step_both(params, ref, fast, r_ref, r_fast, 40)
 
 
 def test_a_ring_step_updates_the_arrays_as_numpy_does():

@@ -57,6 +57,17 @@ def bump(height: float, length: float, start: float):
     return surface
 
 
+def carried(inputs: VehicleInputs, age: float, x_age: float) -> VehicleInputs:
+    """``inputs`` as the kernels' outputs carry them on: the surface heights ``age`` s and the
+    position ``x_age`` s along at the speed v (the adapter's numpy path)."""
+    return VehicleInputs(
+        inputs.x + inputs.v * x_age, inputs.v, inputs.y,
+        inputs.road_r + inputs.v * inputs.road_drdx * age, inputs.road_drdx,
+        inputs.deck_w + (inputs.deck_dwdt + inputs.v * inputs.deck_dwdx) * age,
+        inputs.deck_dwdt, inputs.deck_dwdx, inputs.deck_v,
+    )  # fmt: skip
+
+
 # ------------------------------------------------------------------ quarter car
 @pytest.mark.parametrize("params", [QuarterCarParams(ct=300.0),
                                     QuarterCarParams(ms=5750.0, mu=1.0, ks=1.595e6, cs=0.0,
@@ -100,12 +111,7 @@ def test_quarter_car_kernel_outputs_equal_the_numpy_adapter_path():
     inputs = VehicleInputs.flat(1, x=3.0, v=18.0, y=-1.5)
     inputs.road_r[0], inputs.road_drdx[0] = 0.02, 0.01
     inputs.deck_w[0], inputs.deck_dwdt[0], inputs.deck_dwdx[0] = -2e-3, -0.01, 1e-4
-    held = VehicleInputs(
-        inputs.x + inputs.v * x_age, inputs.v, inputs.y,
-        inputs.road_r + inputs.v * inputs.road_drdx * age, inputs.road_drdx,
-        inputs.deck_w + (inputs.deck_dwdt + inputs.v * inputs.deck_dwdx) * age,
-        inputs.deck_dwdt, inputs.deck_dwdx, inputs.deck_v,
-    )  # fmt: skip
+    held = carried(inputs, age, x_age)
     packed, out = pack_inputs(inputs, np.zeros(9)), np.zeros(9)
     call = fast.kernel.bind(packed, out)
     for state, active in (([1e-3, -2e-3, 0.05, -0.3], True),  # tyre compressed
@@ -233,12 +239,7 @@ def test_truck18_kernel_outputs_equal_the_numpy_adapter_path():
     state[:36] += rng.normal(0, 1e-3, 36)
     state[14] += ref.static_profile[0].mean()  # front-left wheel up: patch ends off the road
     state[40:44] = rng.normal(0, 0.01, 4)  # a deck lateral velocity estimate
-    held = VehicleInputs(
-        inputs.x + inputs.v * x_age, inputs.v, inputs.y,
-        inputs.road_r + inputs.v * inputs.road_drdx * age, inputs.road_drdx,
-        inputs.deck_w + (inputs.deck_dwdt + inputs.v * inputs.deck_dwdx) * age,
-        inputs.deck_dwdt, inputs.deck_dwdx, inputs.deck_v,
-    )  # fmt: skip
+    held = carried(inputs, age, x_age)
     packed, out = pack_inputs(inputs, np.zeros(27)), np.zeros(38)
     call = fast.kernel.bind(packed, out)
     for active in (True, False):
