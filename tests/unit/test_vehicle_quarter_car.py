@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from vehicle_state_checks import assert_step_repeats_after_set_state
 
 from fmus.vehicles.contact import VehicleInputs
 from fmus.vehicles.quarter_car import QuarterCarModel, QuarterCarParams
@@ -214,12 +215,7 @@ def test_state_round_trip_reproduces_the_step():
     inputs = VehicleInputs.flat(1, v=20.0)
     model.activate(inputs)
     inputs.road_r[0] = 0.01
-    saved = model.get_state()
-    model.step(1e-3, inputs)
-    first = model.state.copy()
-    model.set_state(saved)
-    model.step(1e-3, inputs)
-    np.testing.assert_array_equal(model.state, first)
+    assert_step_repeats_after_set_state(model, inputs, 1e-3, lambda m: m.state)
 
 
 def test_yang_yau_sprung_mass_on_modal_beam_gives_published_deflection():

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from vehicle_state_checks import assert_step_repeats_after_set_state
 
 from fmus.vehicles.contact import VehicleInputs
 from fmus.vehicles.truck18_model import Truck18Model, Truck18Params
@@ -442,9 +443,4 @@ def test_state_round_trip_reproduces_the_step():
     inputs.road_r[:] = [0.01, 0.0, 0.0, 0.005]
     inputs.deck_v[:] = 1e-3
     model.step(1e-3, inputs)
-    saved = model.get_state()
-    model.step(1e-3, inputs)
-    first = model.q.copy()
-    model.set_state(saved)
-    model.step(1e-3, inputs)
-    np.testing.assert_array_equal(model.q, first)
+    assert_step_repeats_after_set_state(model, inputs, 1e-3, lambda m: m.q)
