@@ -49,7 +49,8 @@ def numpy_fmus(fmu_builder):
 
 
 class Vehicle:
-    """One initialised FMU instance with by-name helpers."""
+    """One initialised FMU instance with by-name helpers; ``with Vehicle(...) as veh`` frees
+    the instance however the test ends."""
 
     def __init__(self, description, name="veh", **params):
         self.fmu = FmuInstance(name, description)
@@ -76,6 +77,12 @@ class Vehicle:
 
     def close(self):
         self.fmu.terminate_and_free()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def ssv(name):
@@ -121,8 +128,7 @@ def test_parameter_sets_name_parameters_of_the_fmu(fmus, params_file, key):
 @pytest.mark.parametrize("params_file", ["sedan", "light_truck", "yang_yau_sprung_mass"])
 def test_quarter_car_static_equilibrium_and_no_transient(fmus, params_file):
     p = ssv(params_file)
-    veh = Vehicle(fmus["QuarterCar"], **p)
-    try:
+    with Vehicle(fmus["QuarterCar"], **p) as veh:
         assert veh.wheels("Fz")[0] == 0.0  # inactive
         veh.set("v", 20.0)
         veh.set("x", -30.0)
@@ -141,14 +147,11 @@ def test_quarter_car_static_equilibrium_and_no_transient(fmus, params_file):
         assert veh.wheels("Fz")[0] == 0.0
         veh.step()
         assert veh.wheels("Fz")[0] == 0.0
-    finally:
-        veh.close()
 
 
 def test_truck18_static_loads_no_transient_and_inactive_zero(fmus):
     p = ssv("truck18")
-    veh = Vehicle(fmus["Truck18"], **{**p, "A_s_min": 0.0, "A_s_max": 0.0})
-    try:
+    with Vehicle(fmus["Truck18"], **{**p, "A_s_min": 0.0, "A_s_max": 0.0}) as veh:
         assert np.all(veh.wheels("Fz") == 0.0)
         veh.set("v", 22.0)
         veh.set("y", -1.875)
@@ -170,16 +173,13 @@ def test_truck18_static_loads_no_transient_and_inactive_zero(fmus):
         assert worst < 1e-6 * static.max()
         veh.set("active", False)
         assert np.all(veh.wheels("Fz") == 0.0) and np.all(veh.wheels("Fy") == 0.0)
-    finally:
-        veh.close()
 
 
 def test_activation_in_gauss_seidel_order_starts_on_the_final_surface(fmus):
     """A master reads wheel positions (activating the car) before it sets the road under
     them: the car must start in equilibrium on the road it is given, not on the stale one."""
     p = ssv("sedan")
-    veh = Vehicle(fmus["QuarterCar"], **p)
-    try:
+    with Vehicle(fmus["QuarterCar"], **p) as veh:
         veh.set("v", 25.0)
         veh.set("x", 40.0)
         veh.set("active", True)
@@ -196,15 +196,12 @@ def test_activation_in_gauss_seidel_order_starts_on_the_final_surface(fmus):
             veh.set("wheel[1].road_r", 0.05 + 0.01 * (x - 40.0))
             worst = max(worst, abs(veh.wheels("Fz")[0] - weight))
         assert worst < 1e-9 * weight
-    finally:
-        veh.close()
 
 
 def test_moving_load_structure_and_loads(fmus):
     loads = {"axle[1].P": 5e4, "axle[2].P": 1.2e5, "axle[3].P": 1.2e5,
              "axle[2].offset": 4.2, "axle[3].offset": 5.5}  # fmt: skip
-    veh = Vehicle(fmus["MovingLoad"], **loads)
-    try:
+    with Vehicle(fmus["MovingLoad"], **loads) as veh:
         assert np.all(veh.wheels("Fz") == 0.0)
         veh.set("x", 100.0)
         veh.set("v", 10.0)
@@ -216,13 +213,10 @@ def test_moving_load_structure_and_loads(fmus):
         veh.step(0.01)  # no new x for this step: the position is carried forward at v
         np.testing.assert_allclose(veh.wheels("x"), [100.1, 95.9, 94.6])
         assert veh.get("total_load") == pytest.approx(2.9e5)
-    finally:
-        veh.close()
 
 
 def test_state_rollback_reproduces_a_step(fmus):
-    veh = Vehicle(fmus["Truck18"])
-    try:
+    with Vehicle(fmus["Truck18"]) as veh:
         veh.set("v", 20.0)
         veh.set("active", True)
         for _ in range(20):
@@ -238,8 +232,6 @@ def test_state_rollback_reproduces_a_step(fmus):
         veh.step()
         np.testing.assert_array_equal(veh.wheels("Fz"), first)
         veh.fmu.free_state(state)
-    finally:
-        veh.close()
 
 
 @pytest.mark.parametrize("key", ["QuarterCar", "Truck18", "MovingLoad"])
@@ -332,7 +324,7 @@ def test_inputs_set_after_a_rollback_belong_to_the_end_of_the_step(fmus, key):
             veh.set(f"wheel[{i}].deck_w", rate * t)
             veh.set(f"wheel[{i}].deck_dwdt", rate)
 
-    try:
+    with veh:
         veh.set("v", 20.0)
         veh.set("active", True)
         for _ in range(30):
@@ -352,8 +344,6 @@ def test_inputs_set_after_a_rollback_belong_to_the_end_of_the_step(fmus, key):
         set_surface(t + dt, x_end)  # and a set after the step is at the FMU's time again
         np.testing.assert_allclose(veh.wheels("Fz"), plain[: veh.n], rtol=1e-11)
         veh.fmu.free_state(state)
-    finally:
-        veh.close()
 
 
 @pytest.mark.parametrize(
@@ -378,12 +368,9 @@ def test_bad_parameters_fail_initialisation_with_a_log_message(fmus, key, params
 
 
 def test_nan_input_fails_the_step_with_a_clear_message(fmus):
-    veh = Vehicle(fmus["QuarterCar"])
-    try:
+    with Vehicle(fmus["QuarterCar"]) as veh:
         veh.set("v", 10.0)
         veh.set("active", True)
         veh.set("wheel[1].road_r", float("nan"))
         with pytest.raises(VbiError, match=r"input wheel\[1\].road_r = nan is not finite"):
             veh.step()
-    finally:
-        veh.close()

@@ -258,28 +258,18 @@ def test_fmu_error_names_instance_and_time_and_keeps_partial_results(tmp_path, f
     assert json.loads((out / "summary.json").read_text())["status"] == "failed"
 
 
-def test_non_finite_coupling_value(tmp_path, fmus, capsys):
+@pytest.mark.parametrize(
+    "setting, words",
+    [
+        pytest.param("faulty.nan_at=0.25", ("F", "not finite", "t=0.25"), id="non-finite coupling"),
+        pytest.param("faulty.gain=nan", ("gain", "nan"), id="bad parameter at initialisation"),
+    ],
+)
+def test_a_faulty_value_is_one_line_naming_it(tmp_path, fmus, capsys, setting, words):
     code, line = run_cli(
-        capsys,
-        faulty_system(tmp_path, fmus),
-        "--out",
-        tmp_path / "r",
-        "--set",
-        "faulty.nan_at=0.25",
+        capsys, faulty_system(tmp_path, fmus), "--out", tmp_path / "r", "--set", setting
     )
-    assert_one_line(code, line, "faulty", "F", "not finite", "t=0.25")
-
-
-def test_bad_parameter_rejected_at_initialisation(tmp_path, fmus, capsys):
-    code, line = run_cli(
-        capsys,
-        faulty_system(tmp_path, fmus),
-        "--out",
-        tmp_path / "r",
-        "--set",
-        "faulty.gain=nan",
-    )
-    assert_one_line(code, line, "faulty", "gain", "nan")
+    assert_one_line(code, line, "faulty", *words)
 
 
 def test_no_traceback_without_debug_and_traceback_with_it(tmp_path):
