@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from c_tools import build_c_fmu, gcc
 from fmpy.validation import validate_fmu
+from fmu_checks import assert_initialization_fails
 
-from orchestrator.errors import VbiError
 from orchestrator.fmu import FmuDescription, FmuInstance
 from orchestrator.master import CoSimulation, MasterOptions
 from orchestrator.record import MemoryRecorder
@@ -104,11 +104,4 @@ def test_fmi3_instance_values_state_and_errors(fmi3_car):
         instance.free_state(state)
     finally:
         instance.terminate_and_free()
-    bad = FmuInstance("car", FmuDescription(fmi3_car))
-    try:
-        bad.set_start_value("ms", -5.0)
-        bad.setup(0.0, 1.0)
-        with pytest.raises(VbiError, match=r"instance 'car'.*ms = -5"):
-            bad.exit_initialization()
-    finally:
-        bad.terminate_and_free()
+    assert_initialization_fails(fmi3_car, "ms", -5.0, r"instance 'car'.*ms = -5")

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from c_tools import build_c_fmu, gcc
 from fmpy.validation import validate_fmu
+from fmu_checks import assert_initialization_fails
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
@@ -130,16 +131,8 @@ def test_c_quarter_car_matches_a_monolithic_solve(c_fmu):
 
 
 def test_c_fmu_error_message_reaches_the_user(c_fmu):
-    from orchestrator.fmu import FmuDescription, FmuInstance
-
-    instance = FmuInstance("car", FmuDescription(c_fmu("QuarterCarC")))
-    try:
-        instance.set_start_value("ms", -1.0)
-        instance.setup(0.0, 1.0)
-        with pytest.raises(VbiError, match=r"car.*QuarterCarC: parameter ms = -1 must be"):
-            instance.exit_initialization()
-    finally:
-        instance.terminate_and_free()
+    match = r"car.*QuarterCarC: parameter ms = -1 must be"
+    assert_initialization_fails(c_fmu("QuarterCarC"), "ms", -1.0, match)
     with pytest.raises(VbiError, match=r"instance 'car': initialization failed"):
         run(bump_system(c_fmu), ["car.wheel[1].Fz"], stop=0.01, overrides={("car", "ms"): -1.0})
 
