@@ -47,7 +47,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from source_trees import before_after_parser, merge_best, prepare_trees, run_child
+from source_trees import before_after_parser, before_after_trees, merge_best, run_child
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "results" / "road_traffic_step.txt"
@@ -140,9 +140,8 @@ def main() -> None:
     if args.worker:
         worker(args)
         return
-    with tempfile.TemporaryDirectory(prefix="bench_road_traffic_") as tmp:
-        work = Path(tmp)
-        trees, full, head = prepare_trees(args.before, work, TREE_PACKAGES)
+    with before_after_trees(args.before, TREE_PACKAGES, "bench_road_traffic_") as made:
+        work, trees, full, head = made
         # the slot counts come from the working tree's systems, once, for both trees
         slots = run_worker(trees["after"], "slots", work, [])
         extra = ["--repeats", str(args.repeats), "--steps", str(args.steps),

@@ -36,12 +36,11 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from source_trees import before_after_parser, merge_best, prepare_trees, run_child
+from source_trees import before_after_parser, before_after_trees, merge_best, run_child
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "results" / "traffic_setup.txt"
@@ -101,9 +100,8 @@ def main() -> None:
     if args.worker:
         worker(args)
         return
-    with tempfile.TemporaryDirectory(prefix="bench_traffic_setup_") as tmp:
-        work = Path(tmp)
-        trees, full, head = prepare_trees(args.before, work, PACKAGES)
+    with before_after_trees(args.before, PACKAGES, "bench_traffic_setup_") as made:
+        work, trees, full, head = made
         results: dict[str, dict[str, float]] = {"before": {}, "after": {}}
         info: dict[str, dict[str, Any]] = {}
         for round_ in range(args.rounds):

@@ -4,8 +4,8 @@ A before/after benchmark (bench_traffic_setup.py, bench_road_traffic_step.py) ru
 measurement in child processes on two copies of the sources, side by side in one run: the
 working tree's packages copied as they are (``copy_tree``, uncommitted changes included), and
 those of a git revision (``export_revision``; by default where this branch left main,
-``default_before``). ``describe_head`` names what the "after" tree is; ``prepare_trees`` makes
-both. The parent's command line (``before_after_parser``), its child processes
+``default_before``). ``describe_head`` names what the "after" tree is; ``before_after_trees``
+makes both. The parent's command line (``before_after_parser``), its child processes
 (``run_child``) and the best time over the rounds (``merge_best``) are the same in each.
 """
 
@@ -18,7 +18,9 @@ import os
 import shutil
 import subprocess
 import sys
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -59,16 +61,20 @@ def describe_head(packages: Sequence[str]) -> str:
     return head + (f" with uncommitted changes in {', '.join(packages)}" if dirty else "")
 
 
-def prepare_trees(
-    before: str | None, work: Path, packages: Sequence[str]
-) -> tuple[dict[str, Path], str, str]:
-    """The "before" tree (``packages`` of revision ``before``, default ``default_before()``)
-    and the "after" tree (the working tree's) under ``work``: ({"before": its folder, "after":
-    its folder}, the revision's full hash, ``describe_head``)."""
-    trees = {"before": work / "before", "after": work / "after"}
-    full = export_revision(before or default_before(), trees["before"], packages)
-    copy_tree(REPO, trees["after"], packages)
-    return trees, full, describe_head(packages)
+@contextmanager
+def before_after_trees(
+    before: str | None, packages: Sequence[str], prefix: str
+) -> Iterator[tuple[Path, dict[str, Path], str, str]]:
+    """A temporary folder (removed afterwards) holding the "before" tree (``packages`` of
+    revision ``before``, default ``default_before()``) and the "after" tree (the working
+    tree's): (the folder, {"before": its tree, "after": its tree}, the revision's full hash,
+    ``describe_head``)."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        work = Path(tmp)
+        trees = {"before": work / "before", "after": work / "after"}
+        full = export_revision(before or default_before(), trees["before"], packages)
+        copy_tree(REPO, trees["after"], packages)
+        yield work, trees, full, describe_head(packages)
 
 
 def before_after_parser(description: str, rounds: int, repeats: int) -> argparse.ArgumentParser:

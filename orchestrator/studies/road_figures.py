@@ -8,7 +8,6 @@ the Agg canvas: no pyplot state and no global backend switch.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -49,18 +48,17 @@ def _deck_profile(phi_n0: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _profile_stack(
-    path: Path, phis: list[float], title: Callable[[int, np.ndarray], str], height: float,
-    suptitle: str,
-) -> Path:  # fmt: skip
+    path: Path, phis: list[float], titles: list[str], height: float, suptitle: str
+) -> Path:
     """Lane 1's profile over the deck for each phi(n0) of ``phis``, one panel each on one x
-    axis; ``title(i, r)`` names panel i from its profile r (mm)."""
+    axis, titled by ``titles`` (``{rms}`` in a title: the profile's rms, mm)."""
     fig = Figure(figsize=(8, height))
     axes = fig.subplots(len(phis), 1, sharex=True)
-    for i, (ax, phi) in enumerate(zip(axes, phis, strict=True)):
+    for ax, phi, title in zip(axes, phis, titles, strict=True):
         x, r = _deck_profile(phi)
         ax.plot(x, r, lw=0.6)
         ax.set_ylabel("r (mm)")
-        ax.set_title(title(i, r), fontsize=9)
+        ax.set_title(title.format(rms=np.std(r)), fontsize=9)
     axes[-1].set_xlabel("x along the deck (m)")
     fig.suptitle(suptitle)
     fig.tight_layout()
@@ -69,32 +67,23 @@ def _profile_stack(
 
 def profiles_by_class(path: Path) -> Path:
     phis = [PAPER_CLASSES.mean(k) for k in range(1, 6)]
-
-    def title(i: int, r: np.ndarray) -> str:
-        return (
-            f"class {CLASS_LETTERS[i]} ({CLASS_NAMES[i]}): "
-            f"phi(n0) = {phis[i] * 1e6:g}e-6 m^3, rms {np.std(r):.1f} mm"
-        )
-
+    titles = [f"class {CLASS_LETTERS[i]} ({CLASS_NAMES[i]}): phi(n0) = {phi * 1e6:g}e-6 m^3, "
+              "rms {rms:.1f} mm" for i, phi in enumerate(phis)]  # fmt: skip
     suptitle = "Road profile samples on the deck by class (lane 1, right track, patch-averaged)"
-    return _profile_stack(path, phis, title, 9, suptitle)
+    return _profile_stack(path, phis, titles, 9, suptitle)
 
 
 def profiles_by_year(path: Path) -> Path:
     det = _calibrated()
     years = (1, 8, 10, 12, 13, 15)
     phis = [float(det.phi_n0(year)) for year in years]
-
-    def title(i: int, r: np.ndarray) -> str:
-        year, phi = years[i], phis[i]
+    titles = []
+    for year, phi in zip(years, phis, strict=True):
         k = PAPER_CLASSES.classify(phi)
-        return (
-            f"year {year}: phi(n0) = {phi:.3g} m^3, IRI {float(det.iri(year)):.2f} m/km, "
-            f"class {CLASS_LETTERS[k - 1]} ({CLASS_NAMES[k - 1]})"
-        )
-
+        titles.append(f"year {year}: phi(n0) = {phi:.3g} m^3, IRI {float(det.iri(year)):.2f} "
+                      f"m/km, class {CLASS_LETTERS[k - 1]} ({CLASS_NAMES[k - 1]})")  # fmt: skip
     suptitle = "The same road by service year (calibrated eq. 24, alpha = 0; cf. paper fig. 5)"
-    return _profile_stack(path, phis, title, 10, suptitle)
+    return _profile_stack(path, phis, titles, 10, suptitle)
 
 
 def psd_against_class_bands(path: Path) -> Path:
