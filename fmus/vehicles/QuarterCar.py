@@ -7,17 +7,8 @@ the defaults are the sedan's. Variables and their meaning: docs/vehicles.md.
 from __future__ import annotations
 
 from fmus.vehicles.contact import VehicleInputs
-from fmus.vehicles.quarter_car import QuarterCarModel, QuarterCarParams
+from fmus.vehicles.quarter_car import PARAMETERS, QuarterCarModel, QuarterCarParams
 from fmus.vehicles.vehicle_slave import VehicleSlave
-
-PARAMETERS = {
-    "ms": (1460.0, "kg", "Sprung (body) mass"),
-    "mu": (151.0, "kg", "Unsprung (wheel) mass"),
-    "ks": (434_920.0, "N/m", "Suspension stiffness"),
-    "cs": (5820.0, "N.s/m", "Suspension damping"),
-    "kt": (702_000.0, "N/m", "Tyre stiffness"),
-    "ct": (0.0, "N.s/m", "Tyre damping"),
-}
 
 
 class QuarterCar(VehicleSlave):

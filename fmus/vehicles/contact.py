@@ -1,9 +1,10 @@
 """What every vehicle model reads from the road and the bridge, and how it checks its numbers.
 
 Owns: ``VehicleInputs`` (the interface inputs of docs/conventions.md as numpy arrays, with the
-contact-surface height and its total time derivative), the first-order hold of those inputs
-over a communication step, the static-equilibrium solve used on activation, and the parameter
-checks shared by the vehicle models.
+contact-surface height and its total time derivative), the units and descriptions the vehicle
+FMUs declare that interface with (``MOTION_INPUTS``, ``SURFACE_INPUTS``, ``WHEEL_OUTPUTS``),
+the first-order hold of those inputs over a communication step, the static-equilibrium solve
+used on activation, and the parameter checks shared by the vehicle models.
 
 Signs (docs/conventions.md): z up; the contact surface under wheel i is at height
 ``u_i = road_r_i + deck_w_i`` (a deflected deck has w < 0); its total time derivative seen by a
@@ -17,6 +18,32 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+#: the vehicle FMUs' interface (docs/conventions.md), name: (unit, description), one table for
+#: every adapter that declares it (FMI 2.0 and 3.0): the inputs of the whole vehicle, ...
+MOTION_INPUTS = {
+    "x": ("m", "Position of the front axle along the road"),
+    "v": ("m/s", "Forward speed"),
+    "y": ("m", "Lateral position of the lane centre followed"),
+}
+#: ... the inputs under each wheel i (``wheel[i].<name>``), in the order of the
+#: ``VehicleInputs`` fields and of the rows of the kernels' input structs, ...
+SURFACE_INPUTS = {
+    "road_r": ("m", "Road elevation, + up"),
+    "road_drdx": ("1", "Road slope dr/dx"),
+    "deck_w": ("m", "Deck displacement, + up"),
+    "deck_dwdt": ("m/s", "Deck velocity dw/dt at fixed x"),
+    "deck_dwdx": ("1", "Deck slope dw/dx"),
+    "deck_v": ("m", "Deck lateral displacement, + left"),
+}
+#: ... and the outputs of each wheel i (``wheel[i].<name>``), in the kernels' output order
+WHEEL_OUTPUTS = {
+    "x": ("m", "Contact point along the road"),
+    "y": ("m", "Contact point, lateral (+ left)"),
+    "Fz": ("N", "Load on the deck, + down"),
+    "Fy": ("N", "Lateral force on the deck, + left"),
+    "Fx": ("N", "Longitudinal force on the deck, + forward"),
+}
 
 
 @dataclass

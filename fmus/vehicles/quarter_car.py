@@ -83,6 +83,17 @@ class QuarterCarParams:
         )
 
 
+#: the parameters the quarter-car FMUs declare (FMI 2.0 and 3.0), name: (start value, unit,
+#: description); the start values are QuarterCarParams' defaults, the paper's sedan
+PARAMETERS = {
+    "ms": (QuarterCarParams.ms, "kg", "Sprung (body) mass"),
+    "mu": (QuarterCarParams.mu, "kg", "Unsprung (wheel) mass"),
+    "ks": (QuarterCarParams.ks, "N/m", "Suspension stiffness"),
+    "cs": (QuarterCarParams.cs, "N.s/m", "Suspension damping"),
+    "kt": (QuarterCarParams.kt, "N/m", "Tyre stiffness"),
+    "ct": (QuarterCarParams.ct, "N.s/m", "Tyre damping"),
+}
+
 #: the paper's light truck (table 4); ssp/params/light_truck.ssv holds the same numbers (the
 #: defaults above are its sedan, ssp/params/sedan.ssv); tests/unit/test_wheelloads_fleet.py
 LIGHT_TRUCK = QuarterCarParams(ms=4450.0, mu=420.0, ks=500_000.0, cs=20_000.0, kt=1_950_000.0)

@@ -34,20 +34,18 @@ import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
-from fmus.vehicles.contact import VehicleInputs
+from fmus.vehicles.contact import MOTION_INPUTS, SURFACE_INPUTS, WHEEL_OUTPUTS, VehicleInputs
 
-_SURFACE = [
-    "x",
-    "v",
-    "y",
-    "active",
-    "road_r",
-    "road_drdx",
-    "deck_w",
-    "deck_dwdt",
-    "deck_dwdx",
-    "deck_v",
-]
+#: what a wheel's forces depend on now (feed-through): every input
+_SURFACE = [*MOTION_INPUTS, "active", *SURFACE_INPUTS]
+#: the wheel outputs' attributes (out_x, ..., fx: arrays of n values) and what they depend on
+_WHEEL_OUTPUTS = {
+    "x": ("out_x", ["x", "v"]),
+    "y": ("out_y", ["x", "v", "y"]),
+    "Fz": ("fz", _SURFACE),
+    "Fy": ("fy", _SURFACE),
+    "Fx": ("fx", _SURFACE),
+}
 
 
 class VehicleSlave(VbiSlave):
@@ -71,55 +69,23 @@ class VehicleSlave(VbiSlave):
         self._fresh = False  # activated at this instant, not stepped yet
         # inputs: x, v, y, then the wheel rows (the kernel's *_inputs struct)
         self._in = np.zeros(3 + 6 * n)
-        self.add_scalar("x", "input", 0.0, "Position of the front axle along the road", "m",
-                        storage=self._in[0:1])  # fmt: skip
-        self.add_scalar("v", "input", 0.0, "Forward speed", "m/s", storage=self._in[1:2])
-        self.add_scalar("y", "input", 0.0, "Lateral position of the lane centre followed", "m",
-                        storage=self._in[2:3])  # fmt: skip
+        for k, (name, (unit, text)) in enumerate(MOTION_INPUTS.items()):
+            self.add_scalar(name, "input", 0.0, text, unit, storage=self._in[k : k + 1])
         self.add_scalar("active", "input", False, "On the road (else zero loads)", type_=bool)
-        rows = [self._in[3 + k * n : 3 + (k + 1) * n] for k in range(6)]
-        self.road_r = self.add_input_array(
-            "wheel[{}].road_r", n, "m", "Road elevation, + up", storage=rows[0]
-        )
-        self.road_drdx = self.add_input_array(
-            "wheel[{}].road_drdx", n, "1", "Road slope dr/dx", storage=rows[1]
-        )
-        self.deck_w = self.add_input_array(
-            "wheel[{}].deck_w", n, "m", "Deck displacement, + up", storage=rows[2]
-        )
-        self.deck_dwdt = self.add_input_array(
-            "wheel[{}].deck_dwdt", n, "m/s", "Deck velocity dw/dt at fixed x", storage=rows[3]
-        )
-        self.deck_dwdx = self.add_input_array(
-            "wheel[{}].deck_dwdx", n, "1", "Deck slope dw/dx", storage=rows[4]
-        )
-        self.deck_v = self.add_input_array(
-            "wheel[{}].deck_v", n, "m", "Deck lateral displacement, + left", storage=rows[5]
-        )
+        # self.road_r, ..., self.deck_v: the arrays of n values under the wheels
+        for k, (name, (unit, text)) in enumerate(SURFACE_INPUTS.items()):
+            row = self._in[3 + k * n : 3 + (k + 1) * n]
+            setattr(self, name, self.add_input_array(f"wheel[{{}}].{name}", n, unit, text,
+                                                     storage=row))  # fmt: skip
         # outputs: per wheel x, y, Fz, Fy, Fx, then the adapter's (the kernel's *_outputs)
         self._out = np.zeros(5 * n + n_extra)
         self._extra_used = 5 * n
-        rows = [self._out[k * n : (k + 1) * n] for k in range(5)]
-        self.out_x = self.add_output_array(
-            "wheel[{}].x", n, "m", "Contact point along the road", depends_on=["x", "v"],
-            storage=rows[0],
-        )  # fmt: skip
-        self.out_y = self.add_output_array(
-            "wheel[{}].y", n, "m", "Contact point, lateral (+ left)", depends_on=["x", "v", "y"],
-            storage=rows[1],
-        )  # fmt: skip
-        self.fz = self.add_output_array(
-            "wheel[{}].Fz", n, "N", "Load on the deck, + down", depends_on=_SURFACE,
-            storage=rows[2],
-        )  # fmt: skip
-        self.fy = self.add_output_array(
-            "wheel[{}].Fy", n, "N", "Lateral force on the deck, + left", depends_on=_SURFACE,
-            storage=rows[3],
-        )  # fmt: skip
-        self.fx = self.add_output_array(
-            "wheel[{}].Fx", n, "N", "Longitudinal force on the deck, + forward",
-            depends_on=_SURFACE, storage=rows[4],
-        )  # fmt: skip
+        for k, (name, (unit, text)) in enumerate(WHEEL_OUTPUTS.items()):
+            attribute, depends_on = _WHEEL_OUTPUTS[name]
+            array = self.add_output_array(f"wheel[{{}}].{name}", n, unit, text,
+                                          depends_on=depends_on,
+                                          storage=self._out[k * n : (k + 1) * n])  # fmt: skip
+            setattr(self, attribute, array)
 
     def output_storage(self, size: int = 1) -> np.ndarray:
         """The next ``size`` values of the output array, for an adapter output's storage."""

@@ -31,35 +31,12 @@ from pythonfmu3 import (
 )
 
 # inside the FMU the physics sits under resources/fmus/vehicles (a copy, see the builder)
-from fmus.vehicles.contact import VehicleInputs
-from fmus.vehicles.quarter_car import QuarterCarModel, QuarterCarParams
+from fmus.vehicles.contact import MOTION_INPUTS, SURFACE_INPUTS, WHEEL_OUTPUTS, VehicleInputs
+from fmus.vehicles.quarter_car import PARAMETERS, QuarterCarModel, QuarterCarParams
 
-PARAMETERS = {
-    "ms": (1460.0, "kg", "Sprung (body) mass"),
-    "mu": (151.0, "kg", "Unsprung (wheel) mass"),
-    "ks": (434_920.0, "N/m", "Suspension stiffness"),
-    "cs": (5820.0, "N.s/m", "Suspension damping"),
-    "kt": (702_000.0, "N/m", "Tyre stiffness"),
-    "ct": (0.0, "N.s/m", "Tyre damping"),
-}
-INPUTS = {
-    "x": ("m", "Position of the front axle along the road"),
-    "v": ("m/s", "Forward speed"),
-    "y": ("m", "Lateral position of the lane centre followed"),
-    "wheel[1].road_r": ("m", "Road elevation, + up"),
-    "wheel[1].road_drdx": ("1", "Road slope dr/dx"),
-    "wheel[1].deck_w": ("m", "Deck displacement, + up"),
-    "wheel[1].deck_dwdt": ("m/s", "Deck velocity dw/dt at fixed x"),
-    "wheel[1].deck_dwdx": ("1", "Deck slope dw/dx"),
-    "wheel[1].deck_v": ("m", "Deck lateral displacement, + left"),
-}
-OUTPUTS = {
-    "wheel[1].x": ("m", "Contact point along the road"),
-    "wheel[1].y": ("m", "Contact point, lateral (+ left)"),
-    "wheel[1].Fz": ("N", "Load on the deck, + down"),
-    "wheel[1].Fy": ("N", "Lateral force on the deck, + left"),
-    "wheel[1].Fx": ("N", "Longitudinal force on the deck, + forward"),
-}
+#: the FMI 2.0 vehicles' interface for one wheel: name: (unit, description)
+INPUTS = {**MOTION_INPUTS, **{f"wheel[1].{name}": v for name, v in SURFACE_INPUTS.items()}}
+OUTPUTS = {f"wheel[1].{name}": v for name, v in WHEEL_OUTPUTS.items()}
 UNITS = {
     "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "1": {}, "N": {"kg": 1, "m": 1, "s": -2},
     "kg": {"kg": 1}, "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}, "s": {"s": 1},
@@ -114,8 +91,7 @@ class QuarterCar3(Fmi3Slave):
     def _inputs(self) -> VehicleInputs:
         import numpy as np
 
-        w = {k: np.array([self.values[f"wheel[1].{k}"]]) for k in
-             ("road_r", "road_drdx", "deck_w", "deck_dwdt", "deck_dwdx", "deck_v")}  # fmt: skip
+        w = {k: np.array([self.values[f"wheel[1].{k}"]]) for k in SURFACE_INPUTS}
         return VehicleInputs(self.values["x"], self.values["v"], self.values["y"], **w)
 
     def _sync(self, inputs: VehicleInputs) -> None:
