@@ -1,4 +1,9 @@
-"""What the three vehicle kernels share on the Python side: the adapter's bound call.
+"""What the three vehicle kernels share on the Python side: the binding's start and the
+adapter's bound call.
+
+``VehicleBinding`` is the base of ``QuarterCarKernel``, ``Truck18Kernel`` and
+``MovingLoadKernel``: the model, the sizes of an adapter's input and output arrays, and
+``bind``, which checks them and makes the call struct.
 
 A vehicle adapter keeps its inputs in one float array laid out as the kernel's ``*_inputs``
 struct (x, v, y, then per wheel road_r, road_drdx, deck_w, deck_dwdt, deck_dwdx, deck_v) and
@@ -11,9 +16,12 @@ every call: a float costs about 0.2 us, a struct field set from Python about 0.0
 from __future__ import annotations
 
 import ctypes
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from fmus.common import kernel as compiled
 
 _P = ctypes.c_void_p
 
@@ -58,3 +66,33 @@ def address(array: np.ndarray) -> int:
     if not (array.flags.c_contiguous and array.dtype == np.float64):
         raise ValueError("a kernel array must be C-contiguous float64")
     return array.ctypes.data
+
+
+class VehicleBinding(compiled.Binding):
+    """The binding of one vehicle model's kernel: ``model``, ``n_inputs`` and ``n_outputs``
+    (the sizes of the ``*_inputs`` and ``*_outputs`` arrays of an adapter) and ``bind``.
+
+    A subclass names its C functions' ``prefix`` (``<prefix>_call_step``, ...) and its model
+    (``label``, in errors), and gives ``call_pointers``.
+    """
+
+    prefix = ""
+    label = ""
+
+    def __init__(self, source: str | Path, model: Any, n_inputs: int, n_outputs: int) -> None:
+        super().__init__(source)
+        self.model = model
+        self.n_inputs, self.n_outputs = n_inputs, n_outputs
+
+    def call_pointers(self) -> dict[str, int | None]:
+        """The ``params``, ``maps`` and ``state`` addresses of the call struct."""
+        raise NotImplementedError
+
+    def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> BoundCall:
+        """A call struct over an adapter's ``inputs`` (n_inputs) and ``outputs`` (n_outputs)."""
+        if inputs.shape != (self.n_inputs,) or outputs.shape != (self.n_outputs,):
+            n_in, n_out = self.n_inputs, self.n_outputs
+            raise ValueError(f"{self.label} kernel: {n_in} inputs and {n_out} outputs")
+        return BoundCall(self.library, self.prefix, [self, inputs, outputs],
+                         **self.call_pointers(), inputs=address(inputs),
+                         outputs=address(outputs))  # fmt: skip

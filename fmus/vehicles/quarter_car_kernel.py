@@ -16,9 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from fmus.common import kernel as compiled
 from fmus.vehicles.contact import VehicleInputs
-from fmus.vehicles.kernel_call import BoundCall, address
+from fmus.vehicles.kernel_call import VehicleBinding, address
 
 SOURCE = Path(__file__).with_name("quarter_car_kernel.c")
 _P = ctypes.c_void_p
@@ -48,16 +47,16 @@ def pack_inputs(inputs: VehicleInputs, out: np.ndarray) -> np.ndarray:
     return out
 
 
-class QuarterCarKernel(compiled.Binding):
+class QuarterCarKernel(VehicleBinding):
     """The compiled ``step`` of one model; ``available`` False (and ``reason``) without it."""
+
+    prefix, label = "qc", "QuarterCar"
 
     def __init__(self, model: Any) -> None:
         # model: the QuarterCarModel it steps (its module imports this one: no type here)
-        super().__init__(SOURCE)
+        super().__init__(SOURCE, model, N_INPUTS, N_OUTPUTS)
         if not self.available:
             return
-        self.model = model
-        self.n_inputs, self.n_outputs = N_INPUTS, N_OUTPUTS
         p = model.p
         self.params = _Params(p.ms, p.mu, p.ks, p.cs, p.kt, p.ct, model.t0)
         self.maps = _Maps(0.0, None)
@@ -86,12 +85,6 @@ class QuarterCarKernel(compiled.Binding):
             m = self.model
             m.state[:] = m.integrate(m.state, float(u0[0]), float(udot[0]), dt)
 
-    def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> BoundCall:
-        """A call struct over an adapter's ``inputs`` (N_INPUTS) and ``outputs`` (N_OUTPUTS)."""
-        if inputs.shape != (N_INPUTS,) or outputs.shape != (N_OUTPUTS,):
-            raise ValueError("QuarterCar kernel: inputs and outputs must have 9 values each")
-        return BoundCall(
-            self.library, "qc", [self, inputs, outputs],
-            params=ctypes.addressof(self.params), maps=ctypes.addressof(self.maps),
-            state=self._state, inputs=address(inputs), outputs=address(outputs),
-        )  # fmt: skip
+    def call_pointers(self) -> dict[str, int | None]:
+        return {"params": ctypes.addressof(self.params), "maps": ctypes.addressof(self.maps),
+                "state": self._state}  # fmt: skip

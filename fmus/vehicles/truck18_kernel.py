@@ -17,10 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from fmus.common import kernel as compiled
 from fmus.common.blas import single_thread
 from fmus.vehicles.contact import VehicleInputs
-from fmus.vehicles.kernel_call import BoundCall, address
+from fmus.vehicles.kernel_call import VehicleBinding, address
 from fmus.vehicles.quarter_car_kernel import pack_inputs
 
 SOURCE = Path(__file__).with_name("truck18_kernel.c")
@@ -92,16 +91,16 @@ def grid_key(dt: float, v: float, v_min: float) -> tuple[float, float, int] | No
     return dt, max(v_min, 2.0**low), index
 
 
-class Truck18Kernel(compiled.Binding):
+class Truck18Kernel(VehicleBinding):
     """The compiled ETD2 ``step`` of one model; ``available`` False (and ``reason``) without."""
+
+    prefix, label = "t18", "Truck18"
 
     def __init__(self, model: Any) -> None:
         # model: the Truck18Model it steps (its module imports this one: no type here)
-        super().__init__(SOURCE)
+        super().__init__(SOURCE, model, N_INPUTS, N_OUTPUTS)
         if not self.available:
             return
-        self.model = model
-        self.n_inputs, self.n_outputs = N_INPUTS, N_OUTPUTS
         p = model.p
         self._keep: list[np.ndarray] = []  # arrays the structs point at
 
@@ -173,12 +172,6 @@ class Truck18Kernel(compiled.Binding):
             finally:
                 self.model.kernel = kernel
 
-    def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> BoundCall:
-        """A call struct over an adapter's ``inputs`` (N_INPUTS) and ``outputs`` (N_OUTPUTS)."""
-        if inputs.shape != (N_INPUTS,) or outputs.shape != (N_OUTPUTS,):
-            raise ValueError(f"Truck18 kernel: {N_INPUTS} inputs and {N_OUTPUTS} outputs")
-        return BoundCall(
-            self.library, "t18", [self, inputs, outputs],
-            params=ctypes.addressof(self.params), maps=ctypes.addressof(self.prop),
-            state=self._state, inputs=address(inputs), outputs=address(outputs),
-        )  # fmt: skip
+    def call_pointers(self) -> dict[str, int | None]:
+        return {"params": ctypes.addressof(self.params), "maps": ctypes.addressof(self.prop),
+                "state": self._state}  # fmt: skip
