@@ -345,6 +345,13 @@ class Batch:
         """The next ``unchanged`` is False (after the FMU's state was set back)."""
         self._sent = None
 
+    def to_send(self, values: np.ndarray | None) -> bool:
+        """Take ``values`` (if given) as the batch's values; whether a set must send them
+        (there are variables, and the values differ from the last ones sent)."""
+        if values is not None:
+            self.values[:] = values
+        return self.n > 0 and not self.unchanged()
+
 
 class TextBatch:
     """Value references of String variables, with the array of Python strings they land in.
@@ -383,6 +390,13 @@ class TextBatch:
     def forget_sent(self) -> None:
         """The next ``unchanged`` is False (after the FMU's state was set back)."""
         self._sent = None
+
+    def to_send(self, values: np.ndarray | None) -> bool:
+        """Take ``values`` (if given) as the batch's values; whether a set must send them
+        (there are variables, and the values differ from the last ones sent)."""
+        if values is not None:
+            self.values[:] = values
+        return self.n > 0 and not self.unchanged()
 
     def encode(self) -> None:
         """Put ``values`` into ``buffer`` as UTF-8 (the array keeps the bytes alive)."""
@@ -706,9 +720,7 @@ class FmuInstance:
         self, batch: TextBatch, values: np.ndarray | None = None, time: float | None = None
     ) -> None:
         """Write String variables (``values``, or ``batch.values``); repeats are skipped."""
-        if values is not None:
-            batch.values[:] = values
-        if batch.n and not batch.unchanged():
+        if batch.to_send(values):
             if self._fmi3:
                 texts = [str(v) for v in batch.values]
                 self._call("set String", self.fmu.setString, list(batch.key), texts, time=time)
@@ -752,9 +764,7 @@ class FmuInstance:
     ) -> None:
         """Write ``values`` (or what is already in ``batch.values``) to the FMU; a set of the
         same values as the last one is skipped (inputs keep their values in FMI)."""
-        if values is not None:
-            batch.values[:] = values
-        if batch.n and not batch.unchanged():
+        if batch.to_send(values):
             if self._fmi3:
                 self._set3_batch(batch, time)
                 return

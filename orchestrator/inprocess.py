@@ -142,9 +142,7 @@ class InProcessInstance:
     def set_text(
         self, batch: TextBatch, values: np.ndarray | None = None, time: float | None = None
     ) -> None:
-        if values is not None:
-            batch.values[:] = values
-        if batch.n and not batch.unchanged():
+        if batch.to_send(values):
             self.slave.set_string(list(batch.key), [str(v) for v in batch.values])
 
     def warnings(self) -> tuple[int, str]:
@@ -163,9 +161,7 @@ class InProcessInstance:
     def set(
         self, batch: Batch, values: np.ndarray | None = None, time: float | None = None
     ) -> None:
-        if values is not None:
-            batch.values[:] = values
-        if batch.n and not batch.unchanged():
+        if batch.to_send(values):
             self.slave.set_from(batch.key, batch.values)
 
     def set_start_value(self, name: str, value: Any, where: str = "") -> None:

@@ -562,6 +562,21 @@ class CoSimulation:
 
     def step(self) -> None:
         """Advance every FMU from ``self.time`` by one communication step."""
+        self._advance()
+        self.time = self.options.start + self.steps_done * self.options.step
+
+    def step_to(self, end: float) -> None:
+        """Advance every FMU from ``self.time`` to ``end`` in one step (a last shorter step:
+        ``end - self.time`` need not be the options' step)."""
+        self.h = end - self.time
+        try:
+            self._advance()
+        finally:
+            self.h = self.options.step
+        self.time = end
+
+    def _advance(self) -> None:
+        """One communication step of length ``self.h``, by the schedule the options ask for."""
         if self._fast:
             self._fast_step()
         elif self.options.iterations == 0:
@@ -571,25 +586,6 @@ class CoSimulation:
         if self._history:
             self._shift_history()
         self.steps_done += 1
-        self.time = self.options.start + self.steps_done * self.options.step
-
-    def step_to(self, end: float) -> None:
-        """Advance every FMU from ``self.time`` to ``end`` in one step (a last shorter step:
-        ``end - self.time`` need not be the options' step)."""
-        self.h = end - self.time
-        try:
-            if self._fast:
-                self._fast_step()
-            elif self.options.iterations == 0:
-                self._pass(all_fresh=False)
-            else:
-                self._iterated_step()
-        finally:
-            self.h = self.options.step
-        if self._history:
-            self._shift_history()
-        self.steps_done += 1
-        self.time = end
 
     def _shift_history(self) -> None:
         """The outputs at t become those at t - h, the new ones those at t (extrapolation)."""

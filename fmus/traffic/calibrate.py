@@ -5,6 +5,7 @@ Run from the repository root:
     python -m fmus.traffic.calibrate            # prints, writes ssp/params/traffic_paper.ssv
     python -m fmus.traffic.calibrate --dry-run  # prints only
     python -m fmus.traffic.calibrate --out DIR  # writes the parameter sets into DIR
+    python -m fmus.traffic.calibrate --jobs 1   # one process (default: one per core)
 
 What is calibrated, and why this way (results in docs/traffic.md, section 8):
 
@@ -34,16 +35,20 @@ What is calibrated, and why this way (results in docs/traffic.md, section 8):
   The short warm-up of steps 1-2 changes the statistics by less than the seeds' spread
   (measured: docs/traffic.md, section 8).
 - All runs are ``ensemble.Ensemble``: the automaton of ``ca.step``, draw for draw, for many
-  rings at once.
+  rings at once; the rings are independent, so ensembles on several processes give the same
+  numbers as one.
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import multiprocessing
+import os
 import sys
 import time
 from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -172,19 +177,22 @@ def residuals_over_tolerance(mean: np.ndarray, std: np.ndarray) -> np.ndarray:
 
 
 def evaluate(
-    candidates: Sequence[Candidate], measurement: Measurement, seeds: Sequence[int] = SEEDS
+    candidates: Sequence[Candidate],
+    measurement: Measurement,
+    seeds: Sequence[int] = SEEDS,
+    jobs: int = 1,
 ) -> list[Result]:
-    """Table 1's six numbers for each candidate: 3 occupancies x the seeds, as ensembles."""
+    """Table 1's six numbers for each candidate: 3 occupancies x the seeds, as ensembles
+    (run on ``jobs`` processes: the rings are independent, so the numbers do not change)."""
+    chunks = [candidates[i : i + BATCH] for i in range(0, len(candidates), BATCH)]
+    rings = [
+        [c.config(rho, seed, measurement.warmup_factor) for c in chunk for rho in RHOS
+         for seed in seeds]
+        for chunk in chunks
+    ]  # fmt: skip
+    statistics = _ensemble_statistics(rings, measurement.window, jobs)
     out: list[Result] = []
-    for i in range(0, len(candidates), BATCH):
-        chunk = candidates[i : i + BATCH]
-        cfgs = [
-            c.config(rho, seed, measurement.warmup_factor)
-            for c in chunk
-            for rho in RHOS
-            for seed in seeds
-        ]
-        stats = ensemble.bridge_speed_statistics(cfgs, measurement.window)
+    for chunk, stats in zip(chunks, statistics, strict=True):
         per = np.array([[s["mean"], s["std"]] for s in stats]) * KMH
         per = per.reshape(len(chunk), len(RHOS), len(seeds), 2)
         for c, v in zip(chunk, per, strict=True):
@@ -198,6 +206,27 @@ def evaluate(
                     std_spread=v[:, :, 1].std(axis=1, ddof=ddof),
                 )
             )
+    return out
+
+
+def _ensemble_statistics(
+    rings: list[list[TrafficConfig]], window: int, jobs: int
+) -> list[list[dict[str, float]]]:
+    """``ensemble.bridge_speed_statistics`` of each list of rings, over ``jobs`` processes;
+    a list is cut into parts when there are fewer lists than processes."""
+    if jobs <= 1:
+        return [ensemble.bridge_speed_statistics(r, window) for r in rings]
+    parts = max(1, -(-jobs // len(rings)))  # parts per list, so that every process has work
+    pieces = [r[k::parts] for r in rings for k in range(parts)]
+    context = multiprocessing.get_context("spawn")  # no fork of a process holding threads
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        done = list(pool.map(ensemble.bridge_speed_statistics, pieces, [window] * len(pieces)))
+    out = []
+    for i, r in enumerate(rings):
+        stats: list[dict[str, float]] = [{} for _ in r]
+        for k in range(parts):
+            stats[k::parts] = done[i * parts + k]
+        out.append(stats)
     return out
 
 
@@ -225,8 +254,8 @@ class Calibration:
     seconds: float
 
 
-def calibrate(progress: bool = False) -> Calibration:
-    """Run the search of the module docstring."""
+def calibrate(progress: bool = False, jobs: int = 1) -> Calibration:
+    """Run the search of the module docstring on ``jobs`` processes."""
     t0 = time.perf_counter()
 
     def say(text: str) -> None:
@@ -239,7 +268,7 @@ def calibrate(progress: bool = False) -> Calibration:
         for p in P_COARSE
     ]
     say(f"step 1: {len(coarse_c)} candidates")
-    coarse = evaluate(coarse_c, COARSE)
+    coarse = evaluate(coarse_c, COARSE, jobs=jobs)
     by_structure: dict[tuple, Result] = {}
     for r in coarse:
         s = r.candidate.structure
@@ -252,14 +281,14 @@ def calibrate(progress: bool = False) -> Calibration:
         keep.append(car5[0])
     fine_c = [c for r in keep for c in _fine_candidates(r)]
     say(f"step 2: {len(fine_c)} candidates around {len(keep)} structures")
-    fine = evaluate(fine_c, FINE)
+    fine = evaluate(fine_c, FINE, jobs=jobs)
     finalists = [r.candidate for r in sorted(fine, key=lambda r: r.J)[:KEEP]]
     car5_fine = [r for r in fine if r.candidate.vmax[2] == 5]
     car5_c = _best(car5_fine).candidate if car5_fine else _best(car5).candidate
     if car5_c not in finalists:
         finalists.append(car5_c)
     say(f"step 3: {len(finalists)} finalists and the defaults measured as the paper does")
-    *final, reference = evaluate([*finalists, uncalibrated()], FINAL, FINAL_SEEDS)
+    *final, reference = evaluate([*finalists, uncalibrated()], FINAL, FINAL_SEEDS, jobs)
     best = _best(final)
     best_car5 = _best(r for r in final if r.candidate.vmax[2] == 5)
     say("done")
@@ -506,8 +535,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--dry-run", action="store_true", help="print, do not write SSV files")
     parser.add_argument("--out", type=Path, default=SSV_DIR, help="folder of the SSV files")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)),
+                        help="processes (default: this machine's cores; the numbers do not "
+                        "depend on it)")  # fmt: skip
     args = parser.parse_args(argv)
-    cal = calibrate(progress=not args.quiet)
+    if args.jobs < 1:
+        parser.error(f"--jobs {args.jobs}: must be at least 1")
+    cal = calibrate(progress=not args.quiet, jobs=args.jobs)
     print(report(cal))
     if not args.dry_run:
         paths = write_sets(cal, args.out)
