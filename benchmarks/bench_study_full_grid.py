@@ -123,6 +123,14 @@ def folder_run(study: Path, workers: int, total: int) -> list[str]:
              f"{'alpha':>6} {'rho':>5} {'cases':>6} {'s/case':>7}"]  # fmt: skip
     for (a, r), times in sorted(cells.items()):
         lines.append(f"{a:6g} {r:5g} {len(times):6d} {sum(times) / len(times):7.1f}")
+    # the study's own record of each run (study.json): the sweep's wall time, start-up and the
+    # moments with no case running (between a case and the next) included
+    runs = json.loads((study / "study.json").read_text()).get("runs", [])
+    if runs:
+        walls = " + ".join(f"{r['wall_time_s']:.1f}" for r in runs)
+        total_s = sum(r["wall_time_s"] for r in runs)
+        lines += ["", f"study.json: {len(runs)} run(s), sweep wall time {walls} s = "
+                  f"{total_s:.1f} s ({total_s / 60:.1f} min)"]  # fmt: skip
     if done < total:
         lines += ["", f"the {total - done} cases left, at the mean s/case of their rho: about "
                   f"{left / workers:.0f} s more on {workers} workers; the whole grid about "
