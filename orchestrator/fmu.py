@@ -297,7 +297,30 @@ def _feedthrough_outputs(md: Any) -> set[str]:
     return result
 
 
-class Batch:
+class _Sending:
+    """What a set does with a batch's values: skip what was sent last (``unchanged``, each
+    batch's own comparison), forget it after a state was set back."""
+
+    n: int
+    values: np.ndarray
+    _sent: Any
+
+    def unchanged(self) -> bool:
+        raise NotImplementedError
+
+    def forget_sent(self) -> None:
+        """The next ``unchanged`` is False (after the FMU's state was set back)."""
+        self._sent = None
+
+    def to_send(self, values: np.ndarray | None) -> bool:
+        """Take ``values`` (if given) as the batch's values; whether a set must send them
+        (there are variables, and the values differ from the last ones sent)."""
+        if values is not None:
+            self.values[:] = values
+        return self.n > 0 and not self.unchanged()
+
+
+class Batch(_Sending):
     """Value references of variables of one type, with the array their values land in.
 
     ``values`` is the numpy array (float64 for Real, int32 for Integer and Boolean); pass
@@ -341,19 +364,8 @@ class Batch:
         ctypes.memmove(self._sent_address, self.address, self.nbytes)
         return False
 
-    def forget_sent(self) -> None:
-        """The next ``unchanged`` is False (after the FMU's state was set back)."""
-        self._sent = None
 
-    def to_send(self, values: np.ndarray | None) -> bool:
-        """Take ``values`` (if given) as the batch's values; whether a set must send them
-        (there are variables, and the values differ from the last ones sent)."""
-        if values is not None:
-            self.values[:] = values
-        return self.n > 0 and not self.unchanged()
-
-
-class TextBatch:
+class TextBatch(_Sending):
     """Value references of String variables, with the array of Python strings they land in.
 
     As ``Batch``, but ``values`` is a numpy array of ``str`` objects, and ``buffer`` the
@@ -386,17 +398,6 @@ class TextBatch:
             return True
         self._sent = now
         return False
-
-    def forget_sent(self) -> None:
-        """The next ``unchanged`` is False (after the FMU's state was set back)."""
-        self._sent = None
-
-    def to_send(self, values: np.ndarray | None) -> bool:
-        """Take ``values`` (if given) as the batch's values; whether a set must send them
-        (there are variables, and the values differ from the last ones sent)."""
-        if values is not None:
-            self.values[:] = values
-        return self.n > 0 and not self.unchanged()
 
     def encode(self) -> None:
         """Put ``values`` into ``buffer`` as UTF-8 (the array keeps the bytes alive)."""
