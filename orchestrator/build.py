@@ -37,6 +37,7 @@ import sys
 import tempfile
 import warnings
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -283,5 +284,10 @@ def add_c_host_shim(fmu: Path) -> None:
 def build_all(
     out_dir: str | Path = FMU_CACHE, force: bool = False, fmus_dir: Path = FMUS_DIR
 ) -> list[BuildResult]:
-    """Build every FMU under ``fmus_dir`` with its default structure."""
-    return [build_fmu(src, out_dir, None, force) for src in fmu_sources(fmus_dir)]
+    """Build every FMU under ``fmus_dir`` with its default structure, one per core at a time
+    (a build is mostly child processes: pythonfmu's builder, the C compiler; each stages in a
+    folder of its own and moves its FMU into place whole). In the order of ``fmu_sources``."""
+    sources = fmu_sources(fmus_dir)
+    workers = max(1, min(len(sources), len(os.sched_getaffinity(0))))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(lambda src: build_fmu(src, out_dir, None, force), sources))
