@@ -273,7 +273,7 @@ class Ours:
     def input_batches(self) -> dict[tuple[str, int], Batch]:
         """{(instance, position among its input batches): batch}."""
         return {(node.name, k): batch for node, inputs, *_ in self.sim._program
-                for k, (_, _, batch) in enumerate(inputs)}  # fmt: skip
+                for k, (_, _, batch, _) in enumerate(inputs)}  # fmt: skip
 
     def sets_per_step(self, steps: int = 50) -> dict[tuple[str, int], int]:
         """How many times per step the master really sets each input batch (a set of the

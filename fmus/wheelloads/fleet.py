@@ -241,13 +241,14 @@ class Fleet:
     # ------------------------------------------------------------------ stepping
     def place(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
         """Put the vehicles of active slots on the road at rest in equilibrium (t = 0)."""
+        active = self._active_now(active)
         self.deck_changed()
         for k in range(len(self.models)):
             if active[k] and self.config.dynamics:
                 self._activate(k, float(x[k]), float(v[k]), float(y[k]))
             self._x[k] = x[k]
-        self._active[:] = np.asarray(active, dtype=bool)
-        self._write(active, x, v, y)
+        self._active[:] = active
+        self._write(x, v, y)
 
     def _activate(self, k: int, x: float, v: float, y: float) -> None:
         # the wheel positions depend on the state (the truck's wheel x): place it twice
@@ -263,11 +264,10 @@ class Fleet:
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"{self.component}: step size dt = {dt!r} s must be > 0")
         n_sub = max(1, math.ceil(dt / self.config.substep - 1e-9))
-        np.copyto(self._now, active, casting="unsafe")  # as bool: nonzero is active
-        active = self._now
+        active = self._active_now(active)
         if not self.config.dynamics:
             self._x[:], self._active[:] = x, active
-            self._write(active, x, v, y)
+            self._write(x, v, y)
             return
         self.deck_changed()
         stepping = np.logical_and(active, self._active, out=self._stepping)  # they drive
@@ -285,16 +285,22 @@ class Fleet:
             self._python_step(stepping, x, v, y, dt, n_sub)
         self._x[:] = x
         self.deck_age += dt
-        self._write(active, x, v, y)
+        self._write(x, v, y)
 
     def refresh(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> bool:
         """Redo the loads if the deck has been set anew since the last step (a feed-through:
         the loads now are on the deck now); wheel-steps are not counted again."""
         if not self.config.dynamics or not self.deck_changed():
             return False
-        np.copyto(self._now, active, casting="unsafe")
-        self._write(self._now, x, v, y, count=False)
+        self._active_now(active)
+        self._write(x, v, y, count=False)
         return True
+
+    def _active_now(self, active: np.ndarray) -> np.ndarray:
+        """``active`` (any numbers: nonzero is active) as the slots active now, a bool buffer
+        that ``_write`` reads (and the kernel, through its int8 view)."""
+        np.copyto(self._now, active, casting="unsafe")
+        return self._now
 
     def _python_step(self, stepping: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
                      dt: float, n_sub: int, only: int | None = None) -> None:  # fmt: skip
@@ -309,16 +315,15 @@ class Fleet:
                 inputs.check(self.component)
                 model.step(h, inputs)
 
-    def _write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
-               count: bool = True) -> None:  # fmt: skip
-        """The wheels' contact points and loads now (the state on the road at x, the deck
-        carried forward over deck_age); wheel-steps on count_on are counted if ``count``."""
-        active = np.asarray(active, dtype=bool)
+    def _write(self, x: np.ndarray, v: np.ndarray, y: np.ndarray, count: bool = True) -> None:
+        """The wheels' contact points and loads now (the slots active now, their state on the
+        road at x, the deck carried forward over deck_age); wheel-steps on count_on are
+        counted if ``count``."""
+        active = self._now
         if not self.config.dynamics:
             self._write_static(active, x, y)
             return
-        flags = self._now8 if active is self._now else active.view(np.int8)
-        if self.kernel is not None and not self.kernel.write(flags, x, v, y, count):
+        if self.kernel is not None and not self.kernel.write(self._now8, x, v, y, count):
             return
         lo, hi = self.count_on
         for k, model in enumerate(self.models):
