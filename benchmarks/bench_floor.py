@@ -308,9 +308,9 @@ class Ours:
         out: dict[str, list[tuple[str, Batch]]] = {}
         for node, inputs, _, _, _, outputs in self.sim._program:
             name = node.name
-            calls = [("set", batch) for k, (_, _, batch) in enumerate(inputs)
+            calls = [("set", batch) for k, (_, _, batch, _) in enumerate(inputs)
                      for _ in range(sent.get((name, k), 0))]  # fmt: skip
-            calls += [("get", batch) for batch in outputs]
+            calls += [("get", batch) for _, batch in outputs]
             calls += [("get", b) for inst, b, _, _ in self.block.readers if inst.name == name]
             out[name] = calls
         return out
