@@ -5,12 +5,13 @@ default 16) and ``spans`` (list of span lengths in m, default the paper's 55+70+
 which set how many slot, span and support variables exist. Everything else is a parameter read
 at initialisation; the variables are listed in docs/bridge.md.
 
-Inputs are held over a communication step and applied as the loads at its end (Newmark's
-average-acceleration rule is implicit in the load): with Gauss-Seidel ordering the vehicles
-first, or with input extrapolation, there is no lag; with plain held inputs the loads lag by
-one step. Slot outputs are read at the current slot positions, and only when a master asks
-for them (after each step or change of x, y): a direct feed-through of position only, the
-loads act through ``do_step``. The span and support outputs come with every step.
+Inputs are held over a communication step and applied as the loads at its end (the modal
+force goes linearly from the previous loads to these, and the step is exact for it): with
+Gauss-Seidel ordering the vehicles first, or with input extrapolation, there is no lag; with
+plain held inputs the loads lag by one step. Slot outputs are read at the current slot
+positions, and only when a master asks for them (after each step or change of x, y): a direct
+feed-through of position only, the loads act through ``do_step``. The span and support
+outputs come with every step.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ class Bridge(VbiSlave):
     """Spine-beam bridge deck: modal dynamics with a static correction, K contact slots."""
 
     description = (
-        "Bridge deck (3D spine beam, modal superposition + static correction, Newmark) under "
-        "moving contact loads; mid-span, static and reaction outputs"
+        "Bridge deck (3D spine beam, modal superposition + static correction, exact modal "
+        "step) under moving contact loads; mid-span, static and reaction outputs"
     )
     author = "vbi-cosim"
     state_attributes = ("bridge_state",)

@@ -59,6 +59,10 @@ typedef struct {
     const double *mid_phi_w, *mid_phi_v, *mid_static_w, *mid_static_v;
     const long *support_z;
     const double *reaction_q, *reaction_qdd, *reaction_load;
+    /* the exact modal step of length *step_dt under loads linear over it (modal_step.py):
+     * (n_modes, 8) per mode q <- P0 q + P1 q' + P4 f0 + P5 f1, q' <- P2 q + P3 q' + P6 f0
+     * + P7 f1; Python fills it for a new dt (the step returns 2 until it has) */
+    const double *propagator, *step_dt;
     double *q, *qd, *qdd, *f, *f_prev, *clock; /* clock: time, last dt, at rest */
     double *w_mid, *v_mid, *a_mid, *w_mid_static, *Rz;
     /* the loads now and a step ago: buffers (2, 4, cap) of rows x, y, Fz, Fy, and index =
@@ -194,10 +198,11 @@ static double row_at_nodes(const double *row, int per, const nodal_t *g)
 }
 
 /* Advance by dt to the n <= cap loads given as rows x, y, Fz, Fy of ``in`` (row length ld),
- * which become the loads now (the others those a step ago); 1 if an input is not finite
- * (nothing changed then), else 0. BridgeModel.advance_loads. */
+ * which become the loads now (the others those a step ago); 1 if an input is not finite, 2 if
+ * the propagator is not that of dt (nothing changed then), else 0. BridgeModel.advance_loads. */
 int bridge_advance(const bridge_t *b, int n, const double *in, int ld, double dt)
 {
+    if (dt != *b->step_dt) return 2;
     double check = 0.0;
     for (int r = 0; r < 4; r++)
         for (int j = 0; j < n; j++) check += in[r * ld + j];
@@ -232,22 +237,20 @@ int bridge_advance(const bridge_t *b, int n, const double *in, int ld, double dt
             f[m] += fv[0] * pv[m] + fv[1] * pv[nm + m] + fv[2] * pv[2 * nm + m]
                     + fl[0] * pl[m] + fl[1] * pl[nm + m];
     }
-    /* Newmark, beta = 1/4, gamma = 1/2, unit modal masses (model.py: _coefficients) */
-    double a0 = 4 / (dt * dt), a1 = 2 / dt, a2 = 4 / dt;
+    /* the exact step under the modal force linear from f(t) to f(t + dt) (modal_step.py) */
     double c_static = b->correction ? 1.0 : 0.0;
     double *q_eff = b->work + nm;
     for (int m = 0; m < nm; m++) {
-        double c = b->damping[m], q0 = b->q[m], qd0 = b->qd[m], qdd0 = b->qdd[m];
-        double k_eff = b->omega2[m] + a0 + a1 * c;
-        double rhs = f[m] + a0 * q0 + a2 * qd0 + qdd0 + c * (a1 * q0 + qd0);
-        double q = rhs / k_eff;
-        double qdd = a0 * (q - q0) - a2 * qd0 - qdd0;
-        b->qd[m] = qd0 + 0.5 * dt * (qdd0 + qdd);
+        const double *p = b->propagator + 8 * m;
+        double q0 = b->q[m], qd0 = b->qd[m], f0 = b->f[m], f1 = f[m];
+        double q = p[0] * q0 + p[1] * qd0 + p[4] * f0 + p[5] * f1;
+        double qd = p[2] * q0 + p[3] * qd0 + p[6] * f0 + p[7] * f1;
+        b->qdd[m] = f1 - b->damping[m] * qd - b->omega2[m] * q;
         b->q[m] = q;
-        b->qdd[m] = qdd;
-        b->f_prev[m] = b->f[m];
-        b->f[m] = f[m];
-        q_eff[m] = q - c_static * f[m] / b->omega2[m];
+        b->qd[m] = qd;
+        b->f_prev[m] = f0;
+        b->f[m] = f1;
+        q_eff[m] = q - c_static * f1 / b->omega2[m];
     }
     clock[0] += dt;
     /* span mid-points (model.py: _write_spans, _span_static) */

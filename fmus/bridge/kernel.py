@@ -20,6 +20,8 @@ from fmus.bridge.params import COMPONENT, check_finite_inputs
 from fmus.common import kernel as compiled
 
 SOURCE = Path(__file__).with_name("bridge_kernel.c")
+#: what ``bridge_advance`` returns for a step whose propagator the model has not made yet
+NEW_STEP = 2
 _P = ctypes.c_void_p
 
 
@@ -48,7 +50,8 @@ class _Bridge(ctypes.Structure):
         *((name, _P) for name in (
             "band_v", "band_l", "free_v", "free_l", "mid_phi_w", "mid_phi_v", "mid_static_w",
             "mid_static_v", "support_z",
-            "reaction_q", "reaction_qdd", "reaction_load", "q", "qd", "qdd", "f", "f_prev",
+            "reaction_q", "reaction_qdd", "reaction_load", "propagator", "step_dt",
+            "q", "qd", "qdd", "f", "f_prev",
             "clock", "w_mid", "v_mid", "a_mid", "w_mid_static", "Rz", "loads", "index")),
         ("cap", ctypes.c_long),
         *((name, _P) for name in ("nodal", "work", "node_read", "node_values", "reads")),
@@ -109,6 +112,7 @@ class BridgeKernel(compiled.Binding):
         s.support_z = own(ops.support_z, np.int64)
         for name in ("q", "qd", "qdd", "f", "f_prev", "clock"):
             setattr(s, name, _address(getattr(model, name)))  # in place: never rebound
+        s.propagator, s.step_dt = _address(model.propagator), _address(model.step_dt)
         self.bind_outputs()
         s.work = own(np.zeros(4 * ops.n_modes))
         s.index = _address(model._index)
@@ -174,12 +178,18 @@ class BridgeKernel(compiled.Binding):
         ref = ctypes.addressof(call)
         advance, read = self._call_advance, self._call_read
 
+        use_step = self.model.use_step
+
         def step(dt: float) -> None:
             if dt != call.dt:
                 if not (math.isfinite(dt) and dt > 0):
                     raise ValueError(f"{COMPONENT}: step size dt = {dt!r} s must be > 0")
                 call.dt = dt
-            if advance(ref):
+            failed = advance(ref)
+            if failed == NEW_STEP:  # nothing changed: the step again with its propagator
+                use_step(dt)
+                failed = advance(ref)
+            if failed:
                 check_finite_inputs(keep[1])  # nothing changed: the step did not happen
 
         def read_points() -> None:
@@ -190,7 +200,11 @@ class BridgeKernel(compiled.Binding):
     def advance(self, loads: np.ndarray, dt: float) -> None:
         """``BridgeModel.advance_loads`` on ``loads`` (4, n <= capacity), C-contiguous."""
         n = loads.shape[1]
-        if self._advance(self._struct, n, loads.ctypes.data, n, dt):
+        failed = self._advance(self._struct, n, loads.ctypes.data, n, dt)
+        if failed == NEW_STEP:
+            self.model.use_step(dt)
+            failed = self._advance(self._struct, n, loads.ctypes.data, n, dt)
+        if failed:
             check_finite_inputs(loads)  # nothing changed: the step did not happen
 
     def read(self, x: np.ndarray, y: np.ndarray, *out: np.ndarray) -> None:

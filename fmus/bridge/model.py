@@ -3,8 +3,8 @@
 This file owns the time integration of the VBI toolkit's deck (docs/bridge.md has the
 derivations). ``BridgeModel`` is built from parameters (FE model: ``fe.py``, ``modes.py``) or
 from imported modal data (``modal_csv.py``); each step then runs in reduced coordinates only
-(``reduced.py``): Newmark's average-acceleration rule on the modal coordinates q, and the
-mode-acceleration static correction
+(``reduced.py``): the modal coordinates q stepped exactly under a modal force linear over the
+step (``modal_step.py``), and the mode-acceleration static correction
 
     u(p) = Phi(p) q + sum_j G(p, s_j) F_j - Phi(p) Omega^-2 f,     f = sum_j Phi(s_j) F_j,
 
@@ -35,6 +35,7 @@ import numpy as np
 from fmus.bridge.fe import Mesh, PointOperator, assemble, point_operator
 from fmus.bridge.kernel import BridgeKernel
 from fmus.bridge.modal_csv import read_modal_csv, write_modal_csv
+from fmus.bridge.modal_step import first_order_hold_propagator, propagate
 from fmus.bridge.modes import Modes, solve_modes
 from fmus.bridge.params import COMPONENT, NDOF_NODE, BridgeParams, check_finite_inputs
 from fmus.bridge.reduced import ReducedOperators, reduced_operators
@@ -135,7 +136,8 @@ class BridgeModel:
         self.w_mid, self.v_mid = np.zeros(n_spans), np.zeros(n_spans)
         self.a_mid, self.w_mid_static = np.zeros(n_spans), np.zeros(n_spans)
         self.Rz = np.zeros(n_spans + 1)
-        self._newmark: tuple[float, tuple[Any, ...]] | None = None
+        # the exact modal step (modal_step.py) for the step length step_dt[0] (s), in place
+        self.propagator, self.step_dt = np.zeros((n, 8)), np.full(1, np.nan)
         kernel = BridgeKernel(self) if compiled else None
         self.kernel_reason = "compiled=False" if kernel is None else kernel.reason
         self.kernel = kernel if kernel is not None and kernel.available else None
@@ -364,22 +366,18 @@ class BridgeModel:
         self.clock[:] = (0.0, 1.0, float(not (np.any(loads.bv) or np.any(loads.bl))))
         self._write_spans(loads, f)
 
-    def _coefficients(self, dt: float) -> tuple[Any, ...]:
-        """Newmark average-acceleration (beta = 1/4, gamma = 1/2) constants for step dt.
-
-        With beta = 1/4: a0 = 1/(beta dt^2), a1 = gamma/(beta dt), a2 = 1/(beta dt), and the
-        effective stiffness of each mode is w^2 + a0 + a1 c. Kept for the last dt used.
-        """
-        if self._newmark is None or self._newmark[0] != dt:
-            a0, a1, a2 = 4 / dt**2, 2 / dt, 4 / dt
-            self._newmark = (dt, (a0, a1, a2, self._omega2 + a0 + a1 * self._damping))
-        return self._newmark[1]
+    def use_step(self, dt: float) -> None:
+        """Make ``propagator`` the exact modal step of length ``dt`` (s), unless it is."""
+        if self.step_dt[0] != dt:
+            self.propagator[:] = first_order_hold_propagator(self._omega2, self._damping, dt)
+            self.step_dt[0] = dt
 
     def advance(self, x: Any, y: Any, Fz: Any, Fy: Any, dt: float) -> None:
         """Advance by ``dt`` (s) to the loads given, which act at the end of the step.
 
-        Newmark's average-acceleration rule is implicit: pass the loads at t + dt (a master
-        holding inputs constant passes those at t, which delays the loads by one step). The
+        The modal force goes linearly from the loads of the step before (at t) to these (at
+        t + dt), and the step is exact for it (``modal_step``): pass the loads at t + dt (a
+        master holding inputs constant passes those at t, which delays them by one step). The
         span and support outputs (``w_mid``, ``v_mid``, ``a_mid``, ``w_mid_static``, ``Rz``)
         are those at t + dt; ``read`` gives the deck at points.
         """
@@ -399,19 +397,15 @@ class BridgeModel:
         self._store_loads(a)
         self.clock[1] = dt
         if self.clock[2] and not loads.on.any():
-            # no load on a deck at rest: Newmark's update would give zeros again (a vehicle
+            # no load on a deck at rest: the step would give zeros again (a vehicle
             # still on the approach road); only the clock moves
             self.clock[0] += dt
             return
         self.clock[2] = 0.0
         f = self._modal_force(loads)
-        a0, a1, a2, k_eff = self._coefficients(dt)
-        # Newmark's displacement update with beta = 1/4, gamma = 1/2 for unit modal masses
-        q0, qd0, qdd0, c = self.q, self.qd, self.qdd, self._damping
-        rhs = f + a0 * q0 + a2 * qd0 + qdd0 + c * (a1 * q0 + qd0)
-        q = rhs / k_eff
-        qdd = a0 * (q - q0) - a2 * qd0 - qdd0
-        qd = qd0 + 0.5 * dt * (qdd0 + qdd)
+        self.use_step(dt)
+        q, qd, qdd = propagate(self.propagator, self.q, self.qd, self.f, f, self._omega2,
+                               self._damping)  # fmt: skip
         self.q[:], self.qd[:], self.qdd[:] = q, qd, qdd
         self.f_prev[:], self.f[:] = self.f, f
         self.clock[0] += dt

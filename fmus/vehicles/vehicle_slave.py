@@ -51,7 +51,15 @@ _WHEEL_OUTPUTS = {
 class VehicleSlave(VbiSlave):
     """Base adapter of a vehicle FMU; subclasses implement ``make_model``."""
 
-    state_attributes = ("vehicle_state", "_age", "_x_step", "_ahead", "_fresh")
+    state_attributes = (
+        "vehicle_state",
+        "_age",
+        "_x_step",
+        "_ahead",
+        "_fresh",
+        "_placing",
+        "_started",
+    )
 
     def declare_interface(self, n_wheels: int, n_extra: int = 0) -> None:
         """Declare the inputs and outputs every vehicle FMU has (docs/conventions.md).
@@ -67,6 +75,8 @@ class VehicleSlave(VbiSlave):
         self._ahead = False  # the set inputs belong to the end of the first step after it
         self._rolled_back = False  # the FMU state was set and no step taken since
         self._fresh = False  # activated at this instant, not stepped yet
+        self._placing = False  # activated during the run: this step only places it
+        self._started = False  # a step has been taken
         # inputs: x, v, y, then the wheel rows (the kernel's *_inputs struct)
         self._in = np.zeros(3 + 6 * n)
         for k, (name, (unit, text)) in enumerate(MOTION_INPUTS.items()):
@@ -172,10 +182,16 @@ class VehicleSlave(VbiSlave):
         A Gauss–Seidel master reads the wheel positions (to query the road) before it sets
         the road elevations, so the equilibrium found at the first read may be on stale
         surface inputs: until the vehicle has stepped, it is placed again on every refresh.
+        A vehicle that becomes active during the run holds the surface of the place it was
+        parked at (the road under its new wheels can only come after it has told where they
+        are, whatever the master): its first step places it and integrates nothing, and it
+        is placed again, on the surface of its new place, when the next step starts.
         """
         if self.active and (self._fresh or not self.model.active):
             inputs = self.current_inputs()
             inputs.check(type(self).__name__)
+            if not self.model.active:
+                self._placing = self._started
             self.model.activate(inputs)
             self._fresh = True
         elif not self.active and self.model.active:
@@ -218,7 +234,11 @@ class VehicleSlave(VbiSlave):
         model = self.model
         if self._fresh or self.active != model.active:
             self._sync_activation()
-        if model.active:
+        self._started = True
+        if self._placing:  # activated during the run: placed, not stepped (_sync_activation)
+            self._placing = False
+        elif model.active:
+            self._fresh = False
             call = self._call
             if call is not None:
                 model.kernel.use(step_size, self._in[1])  # propagators of the step and speed
@@ -231,7 +251,8 @@ class VehicleSlave(VbiSlave):
                 inputs = self.current_inputs()
                 inputs.check(type(self).__name__)
                 model.step(step_size, inputs)
-        self._fresh = False
+        else:
+            self._fresh = False
         if self._x_step is None:
             self._x_step = step_size  # the step the set x closes (see current_inputs)
         self._age += step_size

@@ -132,7 +132,7 @@ def convoy_system(
     )
     # Document order sets the Gauss–Seidel order inside the vehicle–bridge loop: vehicles
     # first (they hold the deck motion of t to first order over the step), then the road and
-    # the bridge (Newmark applies the loads of t+h at the end of its step). docs/master.md.
+    # the bridge (it applies the loads of t+h at the end of its step). docs/master.md.
     for k, veh in enumerate(vehicles, start=1):
         structure = {"n_axles": veh.n_axles} if veh.model == "moving_load" else None
         b.add(f"vehicle{k}", ADAPTERS[veh.model], veh.parameters, structure, role="vehicle")

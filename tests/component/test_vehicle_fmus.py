@@ -198,6 +198,38 @@ def test_activation_in_gauss_seidel_order_starts_on_the_final_surface(fmus):
         assert worst < 1e-9 * weight
 
 
+@pytest.mark.parametrize("name", ["QuarterCar", "Truck18"])
+def test_activation_during_the_run_starts_on_the_road_of_its_new_place(fmus, name):
+    """Parked (inactive) on one surface, activated elsewhere: the road under the new wheels
+    can only arrive a step later (the road FMU answers the positions the vehicle has just
+    given), so the first step places the vehicle and integrates nothing, and the next one
+    starts from equilibrium on the new road: no transient from the parked place's surface."""
+    p = ssv("sedan" if name == "QuarterCar" else "truck18")
+    if name == "Truck18":
+        p = {**p, "A_s_min": 0.0, "A_s_max": 0.0}
+    with Vehicle(fmus[name], **p) as veh:
+        n = veh.wheels("Fz").size
+        veh.set("v", 25.0)
+        for k in range(1, n + 1):
+            veh.set(f"wheel[{k}].road_r", 0.03)  # the surface where it is parked
+        for _ in range(5):
+            veh.step()
+        static, t0 = None, veh.t
+        for i in range(300):
+            veh.set("x", 10.0 + 25.0 * (veh.t - t0))
+            if i == 0:
+                veh.set("active", True)  # activated on the parked place's road_r = 0.03
+            if i == 1:
+                for k in range(1, n + 1):
+                    veh.set(f"wheel[{k}].road_r", -0.01)  # the road of its new place
+            fz = veh.wheels("Fz")
+            if i == 1:
+                static = fz.copy()  # placed again, in equilibrium on the new road
+            if i >= 1:
+                assert np.abs(fz - static).max() < 1e-6 * static.max(), (i, fz, static)
+            veh.step()
+
+
 def test_moving_load_structure_and_loads(fmus):
     loads = {"axle[1].P": 5e4, "axle[2].P": 1.2e5, "axle[3].P": 1.2e5,
              "axle[2].offset": 4.2, "axle[3].offset": 5.5}  # fmt: skip

@@ -11,9 +11,11 @@ Criteria (the study's): every span's max mid-span deflection within 1 % and IM w
 - A truck alone on a class-E road at 33 m/s (off the CA's node speeds), at the study's step
   (``cases.STEP_FLEET``). The one-way edwl path misses there by several %: the check sees the
   deck's feedback, so a fleet that lost it would fail.
-- The light truck (class E, 33 m/s) and the sedan (class D, 25 m/s) alone, at ``STEP_CARS``:
-  the quarter cars' wheel hop needs a shorter step than the truck to meet IM within 0.01
-  (scripts/compare_paths.py measures every vehicle, class and speed; docs/traffic_on_bridge.md).
+- The light truck (class E, 33 m/s) and the sedan (class E, 15 m/s) alone at the study's
+  step: their wheel hop excites bridge modes that a bridge step with a period error (as
+  Newmark's rule has: 7 % at 30 Hz and 5 ms) would put off by more than IM 0.01
+  (scripts/compare_paths.py measures every vehicle, class and speed;
+  docs/traffic_on_bridge.md).
 - CA traffic on a class-D road (ρ = 0.15, the study's replicate 0), the same realisation on
   both paths at the study's step.
 
@@ -41,7 +43,6 @@ from orchestrator.studies.systems import (
 pytestmark = pytest.mark.slow
 
 RD_TOLERANCE, IM_TOLERANCE = 0.01, 0.01  # the study's criteria
-STEP_CARS = 2.5e-3  # s: the fleet step at which the quarter cars meet them (module docstring)
 ROAD_SEED, TYRE_SEED, LANE = 7, 3, 1  # as scripts/compare_paths.py
 APPROACH = -TRAFFIC_ZONE[0]  # m: a vehicle enters the traffic zone 150 m before the deck
 PAST_END = 370.0  # m: the front axle this far from the deck's start, every wheel has left
@@ -100,12 +101,12 @@ def test_a_truck_alone_on_the_fleet_path_is_its_coupled_run():
 
 
 @pytest.mark.parametrize(
-    "vtype, speed, road_class", [(2, 33.0, 5), (3, 25.0, 4)], ids=["light-truck", "sedan"]
+    "vtype, speed, road_class", [(2, 33.0, 5), (3, 15.0, 5)], ids=["light-truck", "sedan"]
 )
 def test_a_quarter_car_alone_on_the_fleet_path_is_its_coupled_run(vtype, speed, road_class):
     case = dict(vtype=vtype, speed=speed, road_class=road_class)
     coupled = alone(**case, path="coupled", step=cases.STEP_COUPLED)
-    assert_meets_the_criteria(alone(**case, path="fleet", step=STEP_CARS), coupled)
+    assert_meets_the_criteria(alone(**case, path="fleet", step=cases.STEP_FLEET), coupled)
 
 
 def test_ca_traffic_on_the_fleet_path_is_its_coupled_run():

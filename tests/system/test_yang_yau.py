@@ -113,8 +113,10 @@ def test_cosimulation_error_against_monolithic_solve(reference):
     for step in (4e-3, 2e-3, 1e-3, 5e-4):
         errors[step] = cosim_max_deflection(step) / reference - 1
         print(f"h = {step * 1e3:g} ms: max deflection error {errors[step]:+.3%} vs monolithic")
-    assert abs(errors[1e-3]) < 5e-3 and abs(errors[5e-4]) < 5e-3
-    assert abs(errors[5e-4]) <= abs(errors[4e-3])  # the coupling error shrinks with the step
+    assert all(abs(e) < 1e-3 for e in errors.values())
+    # what the coupling adds (the error beyond the finest step's) shrinks with the step
+    coupling = [abs(errors[step] - errors[5e-4]) for step in (4e-3, 2e-3, 1e-3)]
+    assert coupling[0] > coupling[1] > coupling[2], coupling
 
 
 def test_iterated_steps_converge_to_a_coupling_no_worse_than_one_pass(reference):

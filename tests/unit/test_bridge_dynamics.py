@@ -76,7 +76,7 @@ def test_first_mode_free_decay_matches_the_damped_oscillator():
     static = -Fz * phi**2 / w1**2  # the mode's static deflection: phi q, q = f / w^2
     decay = np.exp(-zeta * w1 * t)
     exact = static * (1 - decay * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t)))
-    # Newmark's trapezoid ramps the sudden load over the first step: a dt/2 lag, ~1.6e-3 here
+    # the step's force ramps the sudden load in over the first step: a dt/2 lag, ~1.6e-3 here
     np.testing.assert_allclose(w, exact, rtol=0, atol=2e-3 * abs(static))
 
 

@@ -14,13 +14,14 @@ import numpy as np
 import pytest
 
 from fmus.bridge.fe import BandedStiffness, point_operator
+from fmus.bridge.modal_step import first_order_hold_propagator, propagate
 from fmus.bridge.model import BridgeModel
 
 FIELDS = ("w", "dwdt", "dwdx", "v", "w_mid", "v_mid", "a_mid", "w_mid_static", "Rz")
 
 
 class FullDofReference:
-    """Newmark in modal coordinates, the static correction on every DOF of the mesh."""
+    """The modal step (``modal_step``), the static correction on every DOF of the mesh."""
 
     def __init__(self, model: BridgeModel) -> None:
         self.m = model
@@ -32,7 +33,7 @@ class FullDofReference:
         self.mid = point_operator(model.node_x, model.span_mid_x, np.zeros(model.n_spans))
         self.z_dofs = 6 * mesh.support_nodes[model.ops.support_z] + 2
         n = len(self.omega2)
-        self.q, self.qd, self.qdd = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.q, self.qd, self.qdd, self.f = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
         self.u_res = np.zeros(model.n_dof)
         self.correction = model.params.static_correction
 
@@ -43,7 +44,7 @@ class FullDofReference:
     def reset(self, x, y, fz, fy):
         _, F = self._loads(x, y, fz, fy)
         f = self.phi.T @ F
-        self.qdd = f.copy()
+        self.qdd, self.f = f.copy(), f.copy()
         self.u_res = self._residual(F, f)
 
     def _residual(self, F, f):
@@ -54,16 +55,12 @@ class FullDofReference:
     def step(self, x, y, fz, fy, dt):
         op, F = self._loads(x, y, fz, fy)
         f = self.phi.T @ F
-        a0, a1, a2 = 4 / dt**2, 2 / dt, 4 / dt
-        k_eff = self.omega2 + a0 + a1 * self.c
-        rhs = f + a0 * self.q + a2 * self.qd + self.qdd + self.c * (a1 * self.q + self.qd)
-        q = rhs / k_eff
-        qdd = a0 * (q - self.q) - a2 * self.qd - self.qdd
-        self.qd = self.qd + 0.5 * dt * (self.qdd + qdd)
-        self.q, self.qdd = q, qdd
+        table = first_order_hold_propagator(self.omega2, self.c, dt)
+        self.q, self.qd, qdd = propagate(table, self.q, self.qd, self.f, f, self.omega2, self.c)
+        self.f, self.qdd = f, qdd
         u_static = self.stiffness.solve(F)
         u_res = self._residual(F, f)
-        u = self.phi @ q + u_res
+        u = self.phi @ self.q + u_res
         ud = self.phi @ self.qd + (u_res - self.u_res) / dt
         self.u_res = u_res
         K_z, M_z = self.m.mesh.K[self.z_dofs], self.m.mesh.M[self.z_dofs]
