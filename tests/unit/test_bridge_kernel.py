@@ -86,17 +86,21 @@ def moving_loads(n: int, length: float, seed: int):
 
 
 def worst_difference(a: BridgeModel | FullDofReference, b: BridgeModel, n: int, steps: int):
-    """Max relative difference per output over a run of ``steps`` steps of 1 ms."""
+    """Max relative difference per output over a run of ``steps`` steps of 1, 2.5 and 0.5 ms
+    in turn (each new step length makes the modal step anew)."""
     length = b.length
     x0, v, y, fz, fy = moving_loads(n, length, seed=n)
     a.reset(x0, y, fz, fy)
     b.reset(x0, y, fz, fy)
     worst = dict.fromkeys(FIELDS, 0.0)
+    t = 0.0
     for k in range(steps):
-        x = x0 + v * (k + 1) * 1e-3
+        dt = (1e-3, 2.5e-3, 0.5e-3)[k % 3]
+        t += dt
+        x = x0 + v * t
         load = fz * (1 + 0.1 * np.sin(0.05 * k))
-        ra = a.step(x, y, load, fy, 1e-3)
-        rb = b.step(x, y, load, fy, 1e-3)
+        ra = a.step(x, y, load, fy, dt)
+        rb = b.step(x, y, load, fy, dt)
         for f in FIELDS:
             got, ref = getattr(rb, f), ra[f] if isinstance(ra, dict) else getattr(ra, f)
             scale = max(float(np.abs(ref).max()), 1e-30)
@@ -200,7 +204,7 @@ def test_the_bound_calls_step_and_read_as_the_model_does():
         out = []
         for k in range(40):
             loads[0] = np.linspace(-3.0, 2.0, 5) + 0.2 * k
-            advance(1e-3)
+            advance((1e-3, 2e-3, 5e-4)[k % 3])  # a new step length: the modal step anew
             read()
             out.append(np.concatenate([*reads, m.w_mid, m.Rz]))
         results.append(np.array(out))
