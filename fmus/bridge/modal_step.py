@@ -25,9 +25,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
-#: the columns of a propagator row
-COLUMNS = ("qq", "qv", "vq", "vv", "q_f0", "q_f1", "v_f0", "v_f1")
-
 
 def first_order_hold_propagator(omega2: np.ndarray, damping: np.ndarray, h: float) -> np.ndarray:
     """The exact step of length ``h`` (s) of each mode under a force linear over the step.
@@ -44,7 +41,7 @@ def first_order_hold_propagator(omega2: np.ndarray, damping: np.ndarray, h: floa
 
     Returns
     -------
-    (n, 8) array, rows as ``COLUMNS`` (the module's docstring).
+    (n, 8) array: per mode P0 … P7 of the module's docstring.
     """
     omega2, damping = np.asarray(omega2, float), np.asarray(damping, float)
     n = omega2.size

@@ -237,22 +237,21 @@ class VehicleSlave(VbiSlave):
         self._started = True
         if self._placing:  # activated during the run: placed, not stepped (_sync_activation)
             self._placing = False
-        elif model.active:
-            self._fresh = False
-            call = self._call
-            if call is not None:
-                model.kernel.use(step_size, self._in[1])  # propagators of the step and speed
-                s, lead = call.struct, self._x_step or 0.0  # _ages, inline
-                s.age = self._age - lead if self._ahead else self._age
-                s.x_age = self._age - lead if self._age > lead else 0.0
-                if call.step(call.ref):
-                    self._bad_input()
-            else:
-                inputs = self.current_inputs()
-                inputs.check(type(self).__name__)
-                model.step(step_size, inputs)
         else:
             self._fresh = False
+            if model.active:
+                call = self._call
+                if call is not None:
+                    model.kernel.use(step_size, self._in[1])  # propagators of step and speed
+                    s, lead = call.struct, self._x_step or 0.0  # _ages, inline
+                    s.age = self._age - lead if self._ahead else self._age
+                    s.x_age = self._age - lead if self._age > lead else 0.0
+                    if call.step(call.ref):
+                        self._bad_input()
+                else:
+                    inputs = self.current_inputs()
+                    inputs.check(type(self).__name__)
+                    model.step(step_size, inputs)
         if self._x_step is None:
             self._x_step = step_size  # the step the set x closes (see current_inputs)
         self._age += step_size
