@@ -602,27 +602,28 @@ class CoSimulation:
         t, h = self.time, self.h
         end = t + h
         clock, seconds = wallclock.perf_counter, self.seconds
+        put_inputs = self._put_inputs
         for node, inputs, factor, offset, settle, outputs in self._program:
             started = clock()
-            for source, gather, batch, put in inputs:
-                source.take(gather, out=batch.values)
-                if factor is not None and batch.type == "Real":
-                    batch.values *= factor
-                    batch.values += offset
-                put(batch, time=t)
+            put_inputs(inputs, factor, offset, t)
             node.instance.do_step(t, h)
             if settle:
-                for source, gather, batch, put in inputs:
-                    source.take(gather, out=batch.values)
-                    if factor is not None and batch.type == "Real":
-                        batch.values *= factor
-                        batch.values += offset
-                    put(batch, time=end)
+                put_inputs(inputs, factor, offset, end)
             for get, batch in outputs:
                 get(batch, end)
             seconds[node.name] += clock() - started
         if not math.isfinite(self._real_sum()):
             self._check_finite(end)
+
+    @staticmethod
+    def _put_inputs(inputs: list, factor: Any, offset: Any, at: float) -> None:
+        """Gather each input batch from the shared outputs, scale it, and set it (``_program``)."""
+        for source, gather, batch, put in inputs:
+            source.take(gather, out=batch.values)
+            if factor is not None and batch.type == "Real":
+                batch.values *= factor
+                batch.values += offset
+            put(batch, time=at)
 
     def _compile(self) -> None:
         """The plain Gauss–Seidel step as a flat program (``_fast_step``)."""

@@ -10,7 +10,10 @@ m), active (Boolean), wheel[1].road_r, .road_drdx, .deck_w, .deck_dwdt, .deck_dw
 outputs wheel[1].x, .y (m), .Fz, .Fy, .Fx (N, Fz + down on the deck); parameters ms, mu (kg),
 ks, kt (N/m), cs, ct (N.s/m) with the paper's sedan (table 4) as defaults. Inputs are held as
 set over a step (first-order hold of the surface height through its rate, as the physics
-does); activation puts the car on its quasi-static path, as QuarterCarModel.activate does.
+does); activation puts the car on its quasi-static path, as QuarterCarModel.activate does, with
+the FMI 2.0 vehicles' timing (docs/vehicles.md, "Activation"): placed again on every read until
+its first step, and, when activated during the run, a first step that only places it, so that
+it starts on the road of its new place.
 """
 
 from __future__ import annotations
@@ -54,6 +57,9 @@ class QuarterCar3(Fmi3Slave):
         self.values: dict[str, float] = {}
         self.active = False
         self.model: QuarterCarModel | None = None
+        self._started = False  # a step has been taken
+        self._fresh = False  # activated and not yet stepped: placed again on each read
+        self._placing = False  # activated during the run: the coming step only places it
         self.time = 0.0  # FMI 3.0 requires one independent variable
         self.register_variable(
             Float64("time", causality=Fmi3Causality.independent,
@@ -97,11 +103,15 @@ class QuarterCar3(Fmi3Slave):
     def _sync(self, inputs: VehicleInputs) -> None:
         if self.model is None:
             return
-        if self.active and not self.model.active:
+        if self.active and (self._fresh or not self.model.active):
             inputs.check("QuarterCar3")
+            if not self.model.active:
+                self._placing = self._started
             self.model.activate(inputs)
+            self._fresh = True
         elif not self.active and self.model.active:
             self.model.deactivate()
+            self._fresh = False
 
     def _output(self, name: str) -> float:
         if name == "wheel[1].x":
@@ -127,9 +137,14 @@ class QuarterCar3(Fmi3Slave):
         inputs = self._inputs()
         try:
             self._sync(inputs)
-            if self.model.active:
-                inputs.check("QuarterCar3")
-                self.model.step(step_size, inputs)
+            self._started = True
+            if self._placing:  # activated during the run: placed on this step's inputs only
+                self._placing = False
+            else:
+                self._fresh = False
+                if self.model.active:
+                    inputs.check("QuarterCar3")
+                    self.model.step(step_size, inputs)
         except ValueError as exc:
             self.log(f"t={current_time:g} s: {exc}", Fmi3Status.error, "logStatusError")
             return False
@@ -138,13 +153,15 @@ class QuarterCar3(Fmi3Slave):
 
     # FMU state for a master's rollback: the physics' state besides every variable
     def _get_fmu_state(self) -> dict:
-        state = {"values": dict(self.values), "active": self.active}
+        state = {"values": dict(self.values), "active": self.active,
+                 "timing": (self._started, self._fresh, self._placing)}  # fmt: skip
         state["model"] = None if self.model is None else self.model.get_state()
         return state
 
     def _set_fmu_state(self, state: dict) -> None:
         self.values = dict(state["values"])
         self.active = state["active"]
+        self._started, self._fresh, self._placing = state["timing"]
         if self.model is not None and state["model"] is not None:
             self.model.set_state(state["model"])
 

@@ -105,3 +105,35 @@ def test_fmi3_instance_values_state_and_errors(fmi3_car):
     finally:
         instance.terminate_and_free()
     assert_initialization_fails(fmi3_car, "ms", -5.0, r"instance 'car'.*ms = -5")
+
+
+def test_fmi3_vehicle_activated_during_the_run_starts_on_the_road_of_its_new_place(fmi3_car):
+    """As the FMI 2.0 vehicles (tests/component/test_vehicle_fmus.py): parked on one surface
+    and activated elsewhere, the first step only places the car and the next one starts in
+    equilibrium on the road of its new place (the road can only answer a step later)."""
+    instance = FmuInstance("car", FmuDescription(fmi3_car))
+    try:
+        instance.setup(0.0, 1.0)
+        instance.exit_initialization()
+        real = instance.batch(["x", "v", "wheel[1].road_r"])["Real"][0]
+        active = instance.batch(["active"])["Boolean"][0]
+        h, t = 1e-3, 0.0
+        instance.set(real, np.array([0.0, 25.0, 0.03]))  # the surface where it is parked
+        for _ in range(5):
+            instance.do_step(t, h)
+            t += h
+        static = None
+        for i in range(300):
+            road = 0.03 if i == 0 else -0.01  # the road of its new place, a step late
+            instance.set(real, np.array([10.0 + 25.0 * i * h, 25.0, road]))
+            if i == 0:
+                instance.set(active, np.array([True]))
+            fz = instance.get_value("wheel[1].Fz")
+            if i == 1:
+                static = fz  # placed again, in equilibrium on the new road
+            if i >= 1:
+                assert abs(fz - static) < 1e-6 * static, (i, fz, static)
+            instance.do_step(t, h)
+            t += h
+    finally:
+        instance.terminate_and_free()
