@@ -350,18 +350,15 @@ class Batch(_Sending):
         self.buffer = (self._CTYPES[vtype] * n).from_address(values.ctypes.data)
         self.vr_address = self._vr.ctypes.data
         self.address = values.ctypes.data
-        self.nbytes = values.nbytes
-        self._sent: np.ndarray | None = None  # the values last set, for skipping repeats
+        self._sent: bytes | None = None  # the values last set, for skipping repeats
 
     def unchanged(self) -> bool:
-        """Whether ``values`` equal those of the last call (and remember them if not)."""
-        if self._sent is None:
-            self._sent = self.values.copy()
-            self._sent_address = self._sent.ctypes.data
-            return False
-        if _memcmp(self.address, self._sent_address, self.nbytes) == 0:
+        """Whether ``values`` equal those of the last call, bit for bit (and remember them if
+        not). The bytes of a batch compare faster than any numpy or ctypes call returns."""
+        now = self.values.tobytes()
+        if now == self._sent:
             return True
-        ctypes.memmove(self._sent_address, self.address, self.nbytes)
+        self._sent = now
         return False
 
 
@@ -419,11 +416,6 @@ def new_batch(vtype: str, vrs: list[int], values: np.ndarray | None = None) -> A
     if vtype == "String":
         return TextBatch(vrs, values)
     return Batch(vtype, vrs, values)
-
-
-_memcmp = ctypes.CDLL(None).memcmp
-_memcmp.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
-_memcmp.restype = ctypes.c_int
 
 
 class _RawFmi2:

@@ -182,6 +182,9 @@ class VbiSlave(Fmi2Slave):
         self._field_of: dict[int, tuple[_ArrayField, int]] = {}
         self._fields: dict[str, _ArrayField] = {}
         self._plans: dict[tuple[int, ...], _Plan] = {}
+        # the plans of the tuples an in-process host passes every step, by the tuple's
+        # identity: hashing a tuple of a few hundred references costs microseconds
+        self._plans_by_id: dict[int, tuple[tuple[int, ...], _Plan]] = {}
         self._inputs_dirty = True
         self._epoch = 0  # counts steps and input changes (when lazy outputs must be redone)
         self._name_to_vr: dict[str, int] = {}
@@ -468,6 +471,17 @@ class VbiSlave(Fmi2Slave):
             self._plans[vrs] = plan
         return plan
 
+    def _plan_of(self, vrs: tuple[int, ...]) -> _Plan:
+        """``_plan(vrs)``, looked up by the identity of ``vrs`` (kept alive here)."""
+        hit = self._plans_by_id.get(id(vrs))
+        if hit is not None and hit[0] is vrs:
+            return hit[1]
+        if len(self._plans_by_id) > 256:  # tuples made per call: keep the lookup small
+            self._plans_by_id.clear()
+        plan = self._plans.get(vrs) or self._plan(vrs)
+        self._plans_by_id[id(vrs)] = (vrs, plan)
+        return plan
+
     def _merged(self, runs: list[list]) -> list[tuple]:
         """The runs (array, start, stop, pos, pos_end) as slices of the buffers they lie in,
         a run that continues the previous one in its buffer (and in the list) joined to it."""
@@ -530,7 +544,7 @@ class VbiSlave(Fmi2Slave):
         for a host in this process (the in-process engine of orchestrator.fmu), no lists."""
         if self._inputs_dirty:
             self._refresh()
-        plan = self._plans.get(vrs) or self._plan(vrs)
+        plan = self._plan_of(vrs)
         for group in plan.lazy:
             if group.epoch != self._epoch:
                 group.epoch = self._epoch
@@ -542,7 +556,7 @@ class VbiSlave(Fmi2Slave):
 
     def set_from(self, vrs: tuple[int, ...], values: np.ndarray) -> None:
         """Write the numpy array ``values`` to the variables ``vrs`` (``set_real`` in process)."""
-        plan = self._plans.get(vrs) or self._plan(vrs)
+        plan = self._plan_of(vrs)
         for array, start, stop, pos in plan.runs:
             array[start:stop] = values[pos : pos + stop - start]
         for pos, var in plan.scalars:
