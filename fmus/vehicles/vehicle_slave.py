@@ -34,6 +34,7 @@ import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.slave import VbiSlave
+from fmus.vehicles.activation import Activation
 from fmus.vehicles.contact import MOTION_INPUTS, SURFACE_INPUTS, WHEEL_OUTPUTS, VehicleInputs
 
 #: what a wheel's forces depend on now (feed-through): every input
@@ -56,9 +57,7 @@ class VehicleSlave(VbiSlave):
         "_age",
         "_x_step",
         "_ahead",
-        "_fresh",
-        "_placing",
-        "_started",
+        "activation",
     )
 
     def declare_interface(self, n_wheels: int, n_extra: int = 0) -> None:
@@ -74,9 +73,7 @@ class VehicleSlave(VbiSlave):
         self._x_step: float | None = None  # length of the first step after that set
         self._ahead = False  # the set inputs belong to the end of the first step after it
         self._rolled_back = False  # the FMU state was set and no step taken since
-        self._fresh = False  # activated at this instant, not stepped yet
-        self._placing = False  # activated during the run: this step only places it
-        self._started = False  # a step has been taken
+        self.activation = Activation()  # when the model is put on the road
         # inputs: x, v, y, then the wheel rows (the kernel's *_inputs struct)
         self._in = np.zeros(3 + 6 * n)
         for k, (name, (unit, text)) in enumerate(MOTION_INPUTS.items()):
@@ -177,26 +174,9 @@ class VehicleSlave(VbiSlave):
         return bool(self.structure.get("compiled", True))
 
     def _sync_activation(self) -> None:
-        """Follow the ``active`` input; an activation is redone until the first step.
-
-        A Gauss–Seidel master reads the wheel positions (to query the road) before it sets
-        the road elevations, so the equilibrium found at the first read may be on stale
-        surface inputs: until the vehicle has stepped, it is placed again on every refresh.
-        A vehicle that becomes active during the run holds the surface of the place it was
-        parked at (the road under its new wheels can only come after it has told where they
-        are, whatever the master): its first step places it and integrates nothing, and it
-        is placed again, on the surface of its new place, when the next step starts.
-        """
-        if self.active and (self._fresh or not self.model.active):
-            inputs = self.current_inputs()
-            inputs.check(type(self).__name__)
-            if not self.model.active:
-                self._placing = self._started
-            self.model.activate(inputs)
-            self._fresh = True
-        elif not self.active and self.model.active:
-            self.model.deactivate()
-            self._fresh = False
+        """Follow the ``active`` input (``Activation.sync``: placed again until the first step;
+        activated during the run, a first step that only places it)."""
+        self.activation.sync(self.active, self.model, self.current_inputs, type(self).__name__)
 
     def _bad_input(self) -> None:
         """Raise the ValueError naming the input the kernel found not finite (or v < 0)."""
@@ -207,7 +187,7 @@ class VehicleSlave(VbiSlave):
         model = self.model
         if model is None:
             return
-        if self._fresh or self.active != model.active:
+        if self.activation.fresh or self.active != model.active:
             self._sync_activation()
         call = self._call
         if call is not None:
@@ -232,13 +212,10 @@ class VehicleSlave(VbiSlave):
             self._x_step = step_size  # the step the inputs set after a rollback close
         self._rolled_back = False
         model = self.model
-        if self._fresh or self.active != model.active:
+        activation = self.activation
+        if activation.fresh or self.active != model.active:
             self._sync_activation()
-        self._started = True
-        if self._placing:  # activated during the run: placed, not stepped (_sync_activation)
-            self._placing = False
-        else:
-            self._fresh = False
+        if activation.integrates():  # not the step that only places a vehicle just activated
             if model.active:
                 call = self._call
                 if call is not None:

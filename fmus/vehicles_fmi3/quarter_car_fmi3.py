@@ -18,6 +18,7 @@ it starts on the road of its new place.
 
 from __future__ import annotations
 
+import copy
 import shutil
 import tempfile
 from pathlib import Path
@@ -34,6 +35,7 @@ from pythonfmu3 import (
 )
 
 # inside the FMU the physics sits under resources/fmus/vehicles (a copy, see the builder)
+from fmus.vehicles.activation import Activation
 from fmus.vehicles.contact import MOTION_INPUTS, SURFACE_INPUTS, WHEEL_OUTPUTS, VehicleInputs
 from fmus.vehicles.quarter_car import PARAMETERS, QuarterCarModel, QuarterCarParams
 
@@ -57,9 +59,7 @@ class QuarterCar3(Fmi3Slave):
         self.values: dict[str, float] = {}
         self.active = False
         self.model: QuarterCarModel | None = None
-        self._started = False  # a step has been taken
-        self._fresh = False  # activated and not yet stepped: placed again on each read
-        self._placing = False  # activated during the run: the coming step only places it
+        self.activation = Activation()  # when the model is put on the road
         self.time = 0.0  # FMI 3.0 requires one independent variable
         self.register_variable(
             Float64("time", causality=Fmi3Causality.independent,
@@ -103,15 +103,7 @@ class QuarterCar3(Fmi3Slave):
     def _sync(self, inputs: VehicleInputs) -> None:
         if self.model is None:
             return
-        if self.active and (self._fresh or not self.model.active):
-            inputs.check("QuarterCar3")
-            if not self.model.active:
-                self._placing = self._started
-            self.model.activate(inputs)
-            self._fresh = True
-        elif not self.active and self.model.active:
-            self.model.deactivate()
-            self._fresh = False
+        self.activation.sync(self.active, self.model, lambda: inputs, "QuarterCar3")
 
     def _output(self, name: str) -> float:
         if name == "wheel[1].x":
@@ -137,14 +129,9 @@ class QuarterCar3(Fmi3Slave):
         inputs = self._inputs()
         try:
             self._sync(inputs)
-            self._started = True
-            if self._placing:  # activated during the run: placed on this step's inputs only
-                self._placing = False
-            else:
-                self._fresh = False
-                if self.model.active:
-                    inputs.check("QuarterCar3")
-                    self.model.step(step_size, inputs)
+            if self.activation.integrates() and self.model.active:
+                inputs.check("QuarterCar3")
+                self.model.step(step_size, inputs)
         except ValueError as exc:
             self.log(f"t={current_time:g} s: {exc}", Fmi3Status.error, "logStatusError")
             return False
@@ -154,14 +141,14 @@ class QuarterCar3(Fmi3Slave):
     # FMU state for a master's rollback: the physics' state besides every variable
     def _get_fmu_state(self) -> dict:
         state = {"values": dict(self.values), "active": self.active,
-                 "timing": (self._started, self._fresh, self._placing)}  # fmt: skip
+                 "activation": copy.deepcopy(self.activation)}  # fmt: skip
         state["model"] = None if self.model is None else self.model.get_state()
         return state
 
     def _set_fmu_state(self, state: dict) -> None:
         self.values = dict(state["values"])
         self.active = state["active"]
-        self._started, self._fresh, self._placing = state["timing"]
+        self.activation = copy.deepcopy(state["activation"])
         if self.model is not None and state["model"] is not None:
             self.model.set_state(state["model"])
 
@@ -177,7 +164,7 @@ def build_quarter_car_fmi3(out_dir: str | Path) -> Path:
     with tempfile.TemporaryDirectory(prefix="vbi_fmi3_") as tmp:
         stage = Path(tmp) / "fmus" / "vehicles"
         stage.mkdir(parents=True)
-        for name in ("contact.py", "quarter_car.py"):
+        for name in ("activation.py", "contact.py", "quarter_car.py"):
             shutil.copy2(vehicles / name, stage / name)
         (Path(tmp) / "requirements.txt").write_text("numpy\nscipy\n")
         return FmuBuilder.build_FMU(
