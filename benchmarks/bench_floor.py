@@ -323,7 +323,7 @@ class Ours:
         t0 = time.process_time()
         for _ in range(steps):
             for batch in forced:  # what the batch sent last differs from what it holds
-                batch._sent[0] = batch.values[0] + 1
+                batch.forget_sent()
             sim.step()
             block.sample()
         total = (time.process_time() - t0) / steps
