@@ -616,7 +616,9 @@ class CoSimulation:
             self._check_finite(end)
 
     @staticmethod
-    def _put_inputs(inputs: list, factor: Any, offset: Any, at: float) -> None:
+    def _put_inputs(
+        inputs: list, factor: np.ndarray | None, offset: np.ndarray | None, at: float
+    ) -> None:
         """Gather each input batch from the shared outputs, scale it, and set it (``_program``)."""
         for source, gather, batch, put in inputs:
             source.take(gather, out=batch.values)

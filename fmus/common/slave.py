@@ -478,7 +478,7 @@ class VbiSlave(Fmi2Slave):
             return hit[1]
         if len(self._plans_by_id) > 256:  # tuples made per call: keep the lookup small
             self._plans_by_id.clear()
-        plan = self._plans.get(vrs) or self._plan(vrs)
+        plan = self._plan(vrs)
         self._plans_by_id[id(vrs)] = (vrs, plan)
         return plan
 
