@@ -279,6 +279,14 @@ class Ours:
         """How many times per step the master really sets each input batch (a set of the
         same values as the last one is skipped; a feed-through FMU settled after its
         sources is set twice), counted over ``steps`` steps on the raw functions."""
+        compiled = self.sim._compiled
+        if compiled is not None:  # the compiled step counts its sets
+            before = compiled.sets()
+            for _ in range(steps):
+                self.sim.step()
+                self.block.sample()
+            after = compiled.sets()
+            return {key: round((after[key] - before[key]) / steps) for key in after}
         by_address = {batch.vr_address: key for key, batch in self.input_batches().items()}
         counts = dict.fromkeys(by_address.values(), 0)
         saved = {}
@@ -316,8 +324,11 @@ class Ours:
         return out
 
     def per_step(self, steps: int, clock: float) -> tuple[dict[str, float], float]:
-        """({instance: CPU s per step}, master's own CPU s per step) over ``steps`` steps."""
+        """({instance: CPU s per step}, master's own CPU s per step) over ``steps`` steps;
+        ``clock``: the cost of one reading of the Python step's clock."""
         sim, block = self.sim, self.block
+        if sim._compiled is not None:  # its C clock: one reading per interval, chained
+            clock = sim._compiled.clock_cost()
         forced = [batch for batch in self.forced if batch._sent is not None]
         seconds0 = dict(sim.seconds)
         t0 = time.process_time()
@@ -329,8 +340,10 @@ class Ours:
         total = (time.process_time() - t0) / steps
         nodes = {n: (sim.seconds[n] - seconds0[n]) / steps - clock * self.intervals[n]
                  for n in sim.order}  # fmt: skip
-        clocks = clock * 2 * sum(self.intervals.values())
-        return nodes, total - sum(nodes.values()) - clocks
+        readings = 2 * sum(self.intervals.values())  # the Python step: a start and an end
+        if sim._compiled is not None:  # one per interval, and one to start a step and a row
+            readings = sum(self.intervals.values()) + 2
+        return nodes, total - sum(nodes.values()) - clock * readings
 
     def close(self) -> None:
         self.sim.close()

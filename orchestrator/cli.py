@@ -244,6 +244,7 @@ def run_system(
                 manifest["steps"] = sim.steps_done
                 manifest["time_reached"] = sim.time
                 manifest["seconds_per_instance"] = {n: round(s, 6) for n, s in sim.seconds.items()}
+                manifest["compiled_step"] = sim.compiled_reason or "yes"
                 if bar is not None:
                     bar.close()
         manifest.update(status=stats["status"], steps=stats["steps"])

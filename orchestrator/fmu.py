@@ -311,6 +311,7 @@ class _Sending:
     def forget_sent(self) -> None:
         """The next ``unchanged`` is False (after the FMU's state was set back)."""
         self._sent = None
+        self.sent_valid[0] = 0
 
     def to_send(self, values: np.ndarray | None) -> bool:
         """Take ``values`` (if given) as the batch's values; whether a set must send them
@@ -351,6 +352,8 @@ class Batch(_Sending):
         self.vr_address = self._vr.ctypes.data
         self.address = values.ctypes.data
         self._sent: bytes | None = None  # the values last set, for skipping repeats
+        # the compiled step's record of the same (orchestrator/compiled_step.py)
+        self.sent_valid = np.zeros(1, dtype=np.int32)
 
     def unchanged(self) -> bool:
         """Whether ``values`` equal those of the last call, bit for bit (and remember them if
@@ -387,6 +390,7 @@ class TextBatch(_Sending):
         self.vr_address = self._vr.ctypes.data
         self.address = ctypes.addressof(self.buffer)
         self._sent: list[str] | None = None
+        self.sent_valid = np.zeros(1, dtype=np.int32)  # as Batch's (never compiled)
 
     def unchanged(self) -> bool:
         """Whether ``values`` equal those of the last call (and remember them if not)."""
@@ -522,10 +526,13 @@ class FmuInstance:
             self._raw = None
         self._fmi3 = description.fmi_version == "3.0"
         self._seen = 0  # messages already looked at for errors after a get
+        self.errors_logged = np.zeros(1, dtype=np.int32)  # ERROR or FATAL messages logged
         self.worst = 0  # worst status returned: after ERROR only free, after FATAL nothing
 
     # ------------------------------------------------------------------ logging and errors
     def _collect(self, status: int, text: str) -> None:
+        if status >= _ERROR:
+            self.errors_logged[0] += 1
         self.messages.append((_STATUS[status] if 0 <= status < len(_STATUS) else str(status), text))
 
     def _log3(self, instance_env: Any, status: int, category: bytes, msg: bytes) -> None:
@@ -591,15 +598,20 @@ class FmuInstance:
         else:
             status = self._raw.do_step(self._component, time, step, 1)
             if status > 1:  # fmi2Warning (1) goes on; the FMU's log says what it warned of
-                if status == _DISCARD:
-                    self._discarded(time, step)
-                if status == _PENDING:
-                    self.worst = _ERROR  # an asynchronous step we did not ask for: cancel, free
-                    raise VbiError(
-                        f"instance '{self.name}': doStep at t={time:g} s returned fmi2Pending "
-                        "(an asynchronous step), but the master steps synchronously"
-                    )
-                self._failed("doStep", status, time)
+                self.step_failed(status, time, step)
+
+    def step_failed(self, status: int, time: float, step: float) -> None:
+        """Raise what an FMI 2.0 doStep from ``time`` that returned ``status`` > fmi2Warning
+        means: FmuTerminated, StepDiscarded, or a VbiError."""
+        if status == _DISCARD:
+            self._discarded(time, step)
+        if status == _PENDING:
+            self.worst = _ERROR  # an asynchronous step we did not ask for: cancel, free
+            raise VbiError(
+                f"instance '{self.name}': doStep at t={time:g} s returned fmi2Pending "
+                "(an asynchronous step), but the master steps synchronously"
+            )
+        self._failed("doStep", status, time)
 
     def _discarded(self, time: float, step: float) -> None:
         """doStep returned fmi2Discard: raise FmuTerminated if the FMU ended the simulation,
@@ -641,6 +653,10 @@ class FmuInstance:
             if logged == status:
                 return msg
         return ""
+
+    def get_failed(self, batch: Batch, status: int, time: float | None) -> None:
+        """Raise the VbiError of a get of ``batch`` that returned ``status`` > fmi2Warning."""
+        self._failed("get " + batch.type, status, time)
 
     def _failed(self, what: str, status: int, time: float | None) -> None:
         """Raise the VbiError of an FMI call that returned ``status``."""
@@ -741,16 +757,25 @@ class FmuInstance:
                 self._component, batch.vr_address, batch.n, batch.address
             )
             if status > 1:
-                self._failed("get " + batch.type, status, time)
+                self.get_failed(batch, status, time)
             if len(self.messages) != self._seen:  # a pythonfmu getter logs its failures
                 self._seen = len(self.messages)
                 if self.messages[-1][0] in ("ERROR", "FATAL"):
-                    at = f" at t={time:g} s" if time is not None else ""
-                    raise VbiError(
-                        f"instance '{self.name}': get {batch.type} failed{at}: "
-                        f"{self.messages[-1][1]}"
-                    )
+                    self.get_logged_error(batch, time)
         return batch.values
+
+    def get_logged_error(self, batch: Batch, time: float | None) -> None:
+        """Raise the VbiError of a get of ``batch`` after which the FMU logged an error."""
+        self._seen = len(self.messages)
+        at = f" at t={time:g} s" if time is not None else ""
+        raise VbiError(
+            f"instance '{self.name}': get {batch.type} failed{at}: {self.messages[-1][1]}"
+        )
+
+    def set_failed(self, batch: Batch, status: int, time: float | None) -> None:
+        """Raise the VbiError of a set of ``batch`` that returned ``status`` > fmi2Warning."""
+        batch.forget_sent()
+        self._failed("set " + batch.type, status, time)
 
     def set(
         self, batch: Batch, values: np.ndarray | None = None, time: float | None = None
@@ -765,8 +790,7 @@ class FmuInstance:
                 self._component, batch.vr_address, batch.n, batch.address
             )
             if status > 1:
-                batch.forget_sent()
-                self._failed("set " + batch.type, status, time)
+                self.set_failed(batch, status, time)
 
     def _get3_batch(self, batch: Batch, time: float | None) -> None:
         if self._fmi3_special(batch):

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from orchestrator.checks import check_with_fmus
+from orchestrator.compiled_step import CompiledStep, Sampler, clock_id, compiled_step
 from orchestrator.errors import VbiError
 from orchestrator.fmu import (
     DTYPES,
@@ -188,11 +189,13 @@ class CoSimulation:
         self.order = self.step_order()
         self.nodes: dict[str, _Node] = {}
         self.shared: dict[str, np.ndarray] = {}  # every coupling output, one array per type
-        self.seconds: dict[str, float] = {n: 0.0 for n in self.order}  # wall time per instance
+        self._seconds: dict[str, float] = {n: 0.0 for n in self.order}  # see ``seconds``
         self.parameters_used: dict[str, Any] = {}
         self._instantiated = False
         self._history = False
         self._fast = False
+        self._compiled: CompiledStep | None = None  # the fast step in C, once it has run
+        self.compiled_reason = "not stepped yet"  # why the fast step is not compiled
         self.steps_done = 0
         self.unconverged = 0  # iterated steps that ran out of iterations before the tolerance
         #: how the run ended: "ok", "terminated" (an FMU ended it), or "failed"
@@ -593,15 +596,36 @@ class CoSimulation:
             self._shared_prev[vtype][:] = self._shared_t[vtype]
             self._shared_t[vtype][:] = values
 
-    def _fast_step(self) -> None:
-        """``_pass`` for plain Gauss–Seidel, flattened: the same calls, fewer Python frames.
+    @property
+    def seconds(self) -> dict[str, float]:
+        """{instance: wall time spent on it so far, s}: its inputs gathered and set, its steps,
+        its outputs and recorded values read (``time.perf_counter``'s clock, or the one the
+        module's ``wallclock`` is pointed at)."""
+        if self._compiled is None:
+            return dict(self._seconds)
+        spent = self._compiled.seconds()
+        return {n: self._seconds[n] + spent[k] for k, n in enumerate(self.order)}
 
-        The wall time spent on each instance (its inputs gathered and set, its step, its
-        outputs read) adds up in ``self.seconds``.
-        """
+    def _fast_step(self) -> None:
+        """``_pass`` for plain Gauss–Seidel, flattened: the same calls, fewer Python frames;
+        made in C (orchestrator/compiled_step.py) where every instance is an FMI 2.0 one."""
+        if self.compiled_reason == "not stepped yet":
+            clock = clock_id(wallclock.perf_counter)
+            made = compiled_step(self._program, clock, self.shared["Real"])
+            self._compiled, self.compiled_reason = made
+        if self._compiled is not None:
+            if not self._compiled.step(self.time, self.h):
+                self._check_finite(self.time + self.h)
+            return
+        self._python_fast_step()
+        if not math.isfinite(self._real_sum()):
+            self._check_finite(self.time + self.h)
+
+    def _python_fast_step(self) -> None:
+        """The fast step's calls from Python, the reference of the compiled one."""
         t, h = self.time, self.h
         end = t + h
-        clock, seconds = wallclock.perf_counter, self.seconds
+        clock, seconds = wallclock.perf_counter, self._seconds
         put_inputs = self._put_inputs
         for node, inputs, factor, offset, settle, outputs in self._program:
             started = clock()
@@ -612,8 +636,6 @@ class CoSimulation:
             for get, batch in outputs:
                 get(batch, end)
             seconds[node.name] += clock() - started
-        if not math.isfinite(self._real_sum()):
-            self._check_finite(end)
 
     @staticmethod
     def _put_inputs(
@@ -635,6 +657,8 @@ class CoSimulation:
             and self.options.extrapolation == "none"
             and self.options.iterations == 0
         )
+        if not self._fast:
+            self.compiled_reason = "the step is not plain Gauss-Seidel"
         self._program = []
         before: set[str] = set()
         for node in self._sequence:
@@ -862,14 +886,21 @@ class _Block:
         self.values = np.empty((BLOCK_ROWS, len(columns)), dtype=object if texts else float)
         self.times = np.empty(BLOCK_ROWS)
         self.rows = 0
+        self._texts = texts
+        self._compiled: Sampler | None = None  # the row in C, once the step is compiled
 
     def sample(self) -> None:
-        row, time, clock = self.rows, self.sim.time, wallclock.perf_counter
-        values, seconds = self.values[row], self.sim.seconds
-        for get, name, batch, start, stop in self._reads:
-            started = clock()
-            values[start:stop] = get(batch, time)
-            seconds[name] += clock() - started
+        row, time = self.rows, self.sim.time
+        if self._compiled is None and self.sim._compiled is not None and not self._texts:
+            self._compiled = self.sim._compiled.sampler(self.readers)
+        if self._compiled is not None:
+            self._compiled.sample(self.values, row, time)
+        else:
+            values, seconds, clock = self.values[row], self.sim._seconds, wallclock.perf_counter
+            for get, name, batch, start, stop in self._reads:
+                started = clock()
+                values[start:stop] = get(batch, time)
+                seconds[name] += clock() - started
         self.times[row] = time
         self.rows = row + 1
         if self.rows == BLOCK_ROWS:
