@@ -152,9 +152,12 @@ int vbi_step(vbi_node *nodes, int64_t n, double t, double h, int clock_id, vbi_s
         clock = now;
         if (failed) return 1;
     }
-    double sum = 0.0;
-    for (int64_t k = 0; k < n_real; k++) sum += shared_real[k];
-    return isfinite(sum) ? 0 : 2;
+    double sum[4] = {0.0, 0.0, 0.0, 0.0}; /* four sums in flight: a long chain waits on each add */
+    int64_t k = 0;
+    for (; k + 4 <= n_real; k += 4)
+        for (int j = 0; j < 4; j++) sum[j] += shared_real[k + j];
+    for (; k < n_real; k++) sum[0] += shared_real[k];
+    return isfinite((sum[0] + sum[1]) + (sum[2] + sum[3])) ? 0 : 2;
 }
 
 /* The seconds one clock reading takes, over `reads` readings (benchmarks take it off). */
