@@ -35,7 +35,7 @@ class _Input(ctypes.Structure):
 
 
 class _Output(ctypes.Structure):
-    _fields_ = [("get", _P), ("vr", _P), ("n", _I64), ("real", ctypes.c_int), ("values", _P)]
+    _fields_ = [("get", _P), ("vr", _P), ("n", _I64), ("values", _P)]
 
 
 class _Node(ctypes.Structure):
@@ -51,10 +51,6 @@ class _Reading(ctypes.Structure):
 
 class _Stop(ctypes.Structure):
     _fields_ = [("node", _I64), ("call", _I64), ("index", _I64), ("status", _I64), ("at", _D)]
-
-
-def _address(dll: Any, name: str) -> int:
-    return ctypes.cast(dll[name], ctypes.c_void_p).value
 
 
 def clock_id(clock: Any) -> int:
@@ -77,19 +73,16 @@ class CompiledStep:
             self._nodes, program, strict=True
         ):
             instance: FmuInstance = sim_node.instance
-            dll = instance.fmu.dll
-            node.component = instance._component
-            node.do_step = _address(dll, "fmi2DoStep")
+            node.component = instance.component_address
+            node.do_step = instance.c_function("fmi2DoStep")
             ins = (_Input * max(len(inputs), 1))()
             for slot, (source, gather, batch, _) in zip(ins, inputs, strict=False):
                 real = batch.type == "Real"
                 positions = np.ascontiguousarray(gather, dtype=np.int64)
                 sent = np.empty_like(batch.values)
-                if batch._sent is not None:  # what the Python calls sent before
-                    sent[:] = np.frombuffer(batch._sent, dtype=batch.values.dtype)
-                    batch.sent_valid[0] = 1
+                batch.hand_sent_to(sent)
                 self._keep += [positions, sent]
-                slot.set = _address(dll, f"fmi2Set{batch.type}")
+                slot.set = instance.c_function(f"fmi2Set{batch.type}")
                 slot.vr, slot.n, slot.real = batch.vr_address, batch.n, int(real)
                 slot.source, slot.gather = source.ctypes.data, positions.ctypes.data
                 if real and factor is not None:
@@ -98,9 +91,8 @@ class CompiledStep:
                 slot.sent_valid = batch.sent_valid.ctypes.data
             outs = (_Output * max(len(outputs), 1))()
             for slot, (_, batch) in zip(outs, outputs, strict=False):
-                slot.get = _address(dll, f"fmi2Get{batch.type}")
-                slot.vr, slot.n = batch.vr_address, batch.n
-                slot.real, slot.values = int(batch.type == "Real"), batch.address
+                slot.get = instance.c_function(f"fmi2Get{batch.type}")
+                slot.vr, slot.n, slot.values = batch.vr_address, batch.n, batch.address
             self._keep += [ins, outs]
             self._inputs.append(ins)
             node.n_inputs, node.n_outputs = len(inputs), len(outputs)
@@ -132,9 +124,7 @@ class CompiledStep:
         instance: FmuInstance = sim_node.instance
         status, at, k = int(stop.status), float(stop.at), int(stop.index)
         if stop.call == 1:
-            batch: Batch = inputs[k][2]
-            batch._sent = None  # the Python record: send again, as the C one
-            instance.set_failed(batch, status, at)
+            instance.set_failed(inputs[k][2], status, at)  # (it forgets what was sent)
         if stop.call == 2:
             instance.step_failed(status, at, h)
         if stop.call == 3:
@@ -169,7 +159,7 @@ def compiled_step(
     can run, else (None, why not)."""
     for sim_node, inputs, *_, outputs in program:
         instance = sim_node.instance
-        if not isinstance(instance, FmuInstance) or instance._raw is None:
+        if not isinstance(instance, FmuInstance) or not instance.is_fmi2:
             return None, f"instance '{sim_node.name}' is not an FMI 2.0 instance"
         batches = [b for _, _, b, _ in inputs] + [b for _, b in outputs]
         if any(not isinstance(b, Batch) for b in batches):
@@ -189,7 +179,7 @@ class Sampler:
         self._readings = (_Reading * max(len(readers), 1))()
         for slot, (instance, batch, start, _) in zip(self._readings, readers, strict=False):
             slot.node = node_of[id(instance)]
-            slot.get = _address(instance.fmu.dll, f"fmi2Get{batch.type}")
+            slot.get = instance.c_function(f"fmi2Get{batch.type}")
             slot.vr, slot.n, slot.real = batch.vr_address, batch.n, int(batch.type == "Real")
             slot.values, slot.column = batch.address, start
         self._step = step

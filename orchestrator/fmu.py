@@ -355,6 +355,13 @@ class Batch(_Sending):
         # the compiled step's record of the same (orchestrator/compiled_step.py)
         self.sent_valid = np.zeros(1, dtype=np.int32)
 
+    def hand_sent_to(self, sent: np.ndarray) -> None:
+        """From now on the compiled step (orchestrator/compiled_step.py) sets this batch and
+        keeps the values it set last in ``sent`` (``sent_valid``): start it from ours."""
+        if self._sent is not None:
+            sent[:] = np.frombuffer(self._sent, dtype=self.values.dtype)
+            self.sent_valid[0] = 1
+
     def unchanged(self) -> bool:
         """Whether ``values`` equal those of the last call, bit for bit (and remember them if
         not). The bytes of a batch compare faster than any numpy or ctypes call returns."""
@@ -537,6 +544,20 @@ class FmuInstance:
 
     def _log3(self, instance_env: Any, status: int, category: bytes, msg: bytes) -> None:
         self._collect(status, msg.decode("utf-8", "replace") if msg else "")
+
+    @property
+    def is_fmi2(self) -> bool:
+        """Whether the instance is reached through FMI 2.0 C functions (``c_function``)."""
+        return self._raw is not None
+
+    @property
+    def component_address(self) -> int:
+        """The FMI 2.0 component (``fmi2Component``) of the instance, as an address."""
+        return self._component
+
+    def c_function(self, name: str) -> int:
+        """The address of the FMI 2.0 function ``name`` (``"fmi2DoStep"``) of its library."""
+        return ctypes.cast(self.fmu.dll[name], ctypes.c_void_p).value
 
     def last_error(self) -> str:
         """The FMU's own last error or fatal message, or ''."""

@@ -3,7 +3,7 @@
  * pointers, so that no Python frame, numpy call or ctypes conversion runs between two calls.
  * orchestrator/compiled_step.py builds the program (one vbi_node per instance, in step order)
  * from the master's; the Python step stays the definition and the tests' reference
- * (tests/master/test_compiled_step.py: the same recorded values, bit for bit).
+ * (tests/exchange/test_compiled_step.py: the same recorded values, bit for bit).
  *
  * Per instance: each input batch gathered from the shared output array of its type (scaled
  * and shifted for Real where a connection asks for it) and set unless it equals the values
@@ -45,7 +45,6 @@ typedef struct {
     vbi_get_fn get;
     const unsigned int *vr;
     int64_t n;
-    int real;
     void *values;           /* n: a slice of the shared output array */
 } vbi_output;
 
