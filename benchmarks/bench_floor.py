@@ -6,10 +6,13 @@ counted in CPU time of the thread: the master's clock is pointed at ``time.threa
 the clock's own cost is taken off). The floor is what the same FMI calls cost when nothing
 happens behind them: a twin FMU with the same variables (same names, types, value references;
 built here with pythonfmu on our VbiSlave, its Real inputs in one buffer and its Real outputs
-in another, in value-reference order: the cheapest layout a VbiSlave has) whose step does
-nothing, called in a tight loop on prepared ctypes arrays — set the same input batches,
-doStep, get the same output and recording batches, through the FMU's raw C functions. The
-ratio is what our physics and our master add to what FMI itself costs.
+in another, in value-reference order: the cheapest layout a VbiSlave has; the pyshim in front
+of its binary, as in ours) whose step does nothing, called in a tight loop on prepared ctypes
+arrays — set the same input batches, doStep, get the same output and recording batches,
+through the FMU's raw C functions. The ratio is what our physics and our master add to what
+FMI itself costs. Our master makes the calls of a step from C (orchestrator/step_kernel.c),
+the floor from Python: ``master`` (our master on the twins) is below the floor by the Python
+calls it does not make, and ours against it is what the FMU itself adds.
 
 The two are measured alternately in one process, ``--repeats`` times (each time ``--steps``
 steps of ours, then each twin); each figure is the least of its repeats (the machine is
@@ -56,8 +59,10 @@ sys.path.insert(0, str(REPO))
 from results_file import publish  # noqa: E402
 
 import orchestrator.master as master_module  # noqa: E402
+from orchestrator.build import add_c_host_shim  # noqa: E402
 from orchestrator.fmu import Batch, FmuDescription, FmuInstance  # noqa: E402
 from orchestrator.master import CoSimulation, MasterOptions, _Block  # noqa: E402
+from orchestrator.shim import source_digest  # noqa: E402
 from orchestrator.studies.cases import road_parameters  # noqa: E402
 from orchestrator.studies.systems import (  # noqa: E402
     Vehicle,
@@ -164,7 +169,8 @@ class {name}(VbiSlave):
     def advance(self, current_time, step_size):
         pass
 '''
-    key = hashlib.sha256((source + (REPO / "fmus/common/slave.py").read_text()).encode())
+    key = hashlib.sha256((source + (REPO / "fmus/common/slave.py").read_text()
+                          + source_digest()).encode())  # fmt: skip
     target = TWINS / f"{name}-{key.hexdigest()[:10]}.fmu"
     if target.is_file():
         return target
@@ -175,6 +181,8 @@ class {name}(VbiSlave):
         shutil.copytree(REPO / "fmus/common", stage / "fmus/common",
                         ignore=shutil.ignore_patterns("__pycache__", "*.so"))  # fmt: skip
         FmuBuilder.build_FMU(stage / f"{name}.py", dest=stage, project_files=[stage / "fmus"])
+        # the shim in front of its binary, as in ours: the same calls, and the same clean exit
+        add_c_host_shim(stage / f"{name}.fmu")
         shutil.move(stage / f"{name}.fmu", target)
     twin = FmuDescription(target)
     for var in desc.variables.values():

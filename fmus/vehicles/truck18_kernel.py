@@ -91,20 +91,6 @@ def grid_key(dt: float, v: float, v_min: float) -> tuple[float, float, int] | No
     return dt, max(v_min, 2.0**low), index
 
 
-def grid_bounds(v: float, v_min: float) -> tuple[float, float]:
-    """(lo, hi): the speeds (m/s) with the ``grid_key`` of v (> 0, not within grid_key's
-    margin of a boundary), shrunk by 1e-6 (relative) from where the key changes, so that
-    inside them grid_key is v's for certain: a truck whose speed stays in [lo, hi] keeps its
-    propagators (``FleetKernel.step`` checks every truck at once)."""
-    low = math.floor(math.log2(max(v, 1e-9)))
-    lo, hi = 2.0**low, 2.0 ** (low + 1)  # the octave
-    index = math.floor(math.log(max(v, v_min) / v_min) / _LOG_GRID + 0.5)
-    if index > 0:  # below v_min the grid point is v_min's
-        lo = max(lo, v_min * math.exp((index - 0.5) * _LOG_GRID))
-    hi = min(hi, v_min * math.exp((index + 0.5) * _LOG_GRID))
-    return lo * (1.0 + 1e-6), hi * (1.0 - 1e-6)
-
-
 class Truck18Kernel(VehicleBinding):
     """The compiled ETD2 ``step`` of one model; ``available`` False (and ``reason``) without."""
 
@@ -140,9 +126,6 @@ class Truck18Kernel(VehicleBinding):
         self.prop = _Prop()
         self.dt = self.v = -1.0  # what the propagators are for (none yet)
         self._key: tuple[float, float, int] | None = None  # and their grid_key
-        # (lo, hi, dt): the speeds and the step the propagators hold for (grid_bounds); a
-        # fleet points this at a row of its table of every truck (FleetKernel.step)
-        self.holds = np.array([math.inf, -math.inf, -1.0])
         self._v_min = p.v_min
         self._props: dict[int, tuple[_Csr, list]] = {}  # the lower half of A in CSR, by id
         self._scratch = np.zeros(N_INPUTS)
@@ -175,8 +158,6 @@ class Truck18Kernel(VehicleBinding):
         p.dt, p.h, p.n, p.a_low = dt, h, n, low[0]
         p.phi0, p.phi1, p.phi2 = address(phi0), address(phi1), address(phi2)
         self.dt, self.v, self._key = dt, v, key
-        lo, hi = grid_bounds(v, self._v_min) if key else (math.inf, -math.inf)
-        self.holds[:] = lo, hi, dt
 
     def step_inputs(self, inputs: VehicleInputs, dt: float) -> None:
         """``Truck18Model.step(dt, inputs)`` (ETD2) in C."""

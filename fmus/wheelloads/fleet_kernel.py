@@ -52,11 +52,7 @@ class FleetKernel(compiled.Binding):
             return
         self.fleet = fleet
         kernels = [m.kernel for m in fleet.models]
-        self._trucks = np.array([k for k, m in enumerate(fleet.models) if m.n_wheels == 4], int)
-        # each truck's (lo, hi, dt) of Truck18Kernel.holds, in one table: rows the kernels write
-        self._holds = np.array([kernels[k].holds for k in self._trucks]).reshape(-1, 3)
-        for row, k in enumerate(self._trucks):
-            kernels[k].holds = self._holds[row]
+        self._trucks = [k for k, m in enumerate(fleet.models) if m.n_wheels == 4]
         self._keep = [
             np.array([KIND["truck18" if m.n_wheels == 4 else "quarter_car"] for m in fleet.models],
                      dtype=np.int64),
@@ -96,12 +92,9 @@ class FleetKernel(compiled.Binding):
                 if model.n_wheels == 1:
                     model.kernel.use(h)
             self._h = h
-        if len(self._trucks):  # the propagators of the stepping trucks whose speed (or step)
-            speeds, holds = v[self._trucks], self._holds  # left what theirs hold for
-            moved = (speeds < holds[:, 0]) | (speeds > holds[:, 1]) | (holds[:, 2] != h)
-            moved &= stepping[self._trucks] != 0
-            for i in np.flatnonzero(moved):
-                models[self._trucks[i]].kernel.use(h, float(speeds[i]))
+        for k in self._trucks:  # the truck's propagators: at its speed's grid point
+            if stepping[k]:
+                models[k].kernel.use(h, float(v[k]))
         self.struct.deck_age = self.fleet.deck_age
         at = self._address
         return self._step(self._ref, at(stepping), at(x0), at(x1), at(v), at(y), h, n_sub)

@@ -223,29 +223,6 @@ def test_truck18_kernel_keeps_its_propagators_while_the_speed_stays_on_its_grid_
         assert kernel.prop.n == n and kernel.prop.phi0 == phi0.ctypes.data
 
 
-def test_grid_bounds_hold_exactly_the_speeds_of_one_grid_key():
-    """``grid_bounds(v)`` is the cell of v's ``grid_key`` less 1e-6 at each end: every speed
-    inside has v's key (so a fleet may skip ``use`` for it), and 1e-5 beyond either end the
-    key is another (the bounds are the cell's, not a smaller one)."""
-    from fmus.vehicles.truck18_kernel import grid_bounds, grid_key
-
-    v_min = Truck18Model(truck_params()).p.v_min
-    rng = np.random.default_rng(5)
-    checked = 0
-    for v in rng.uniform(1.1 * v_min, 45.0, 2000).tolist():
-        key = grid_key(1e-3, v, v_min)
-        if key is None:
-            continue
-        lo, hi = grid_bounds(v, v_min)
-        assert lo <= v <= hi, (v, lo, hi)
-        inside = [lo, hi, *rng.uniform(lo, hi, 20).tolist()]
-        assert all(grid_key(1e-3, u, v_min) == key for u in inside), v
-        assert grid_key(1e-3, hi * (1 + 1e-5), v_min) != key
-        assert grid_key(1e-3, lo * (1 - 1e-5), v_min) != key
-        checked += 1
-    assert checked > 1900
-
-
 def test_truck18_kernel_outputs_equal_the_numpy_adapter_path():
     """t18_forces against the numpy path (contact_points, contact_forces, accelerations,
     suspension extension, contact fractions), inputs carried over a step, and inactive."""
