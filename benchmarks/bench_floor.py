@@ -522,8 +522,9 @@ def main() -> None:
     worst = max(results, key=lambda r: r["ours_s"] / r["floor_s"])
     lines += ["", f"largest ratio: {worst['ours_s'] / worst['floor_s']:.2f} "
               f"({worst['instance']} in {worst['system']})"]  # fmt: skip
-    lines += ["", "what our master adds to each call (orchestrator/fmu.py, master.py), on the "
-              "Bridge twin (4 slots): CPU us per call", "",
+    lines += ["", "what the master's Python step adds to each call (FmuInstance's get, set and "
+              "doStep; the step where the compiled one cannot run), on the Bridge twin (4 "
+              "slots): CPU us per call", "",
               f"{'call':<42} {'raw':>8} {'master':>8} {'added':>8}"]  # fmt: skip
     for label, bare, ours in master_per_call(args.repeats):
         lines.append(f"{label:<42} {bare * 1e6:8.2f} {ours * 1e6:8.2f} {(ours - bare) * 1e6:8.2f}")
