@@ -337,7 +337,7 @@ class Ours:
         sim, block = self.sim, self.block
         if sim._compiled is not None:  # its C clock: one reading per interval, chained
             clock = sim._compiled.clock_cost()
-        forced = [batch for batch in self.forced if batch._sent is not None]
+        forced = self.forced
         seconds0 = dict(sim.seconds)
         t0 = time.process_time()
         for _ in range(steps):
