@@ -139,7 +139,8 @@ def _configure_run(p: argparse.ArgumentParser) -> None:
         choices=["fmi", "in-process"],
         default="fmi",
         help="fmi: every FMU through its FMI functions (default); in-process: our own FMUs' "
-        "Python code called directly (the same numbers, faster), other FMUs through FMI",
+        "Python code called directly (the same numbers; faster where FMUs exchange long "
+        "arrays, as on the fleet path), other FMUs through FMI",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
