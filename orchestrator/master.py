@@ -21,6 +21,9 @@ error orders):
 Values are exchanged through numpy views of ctypes buffers prepared once (``orchestrator.fmu``):
 one FMI get and one set per FMU and type per step. Every FMI type is exchanged, recorded and
 settable: Real, Integer, Boolean, String, and Enumeration (as its Integer value).
+The plain Gauss–Seidel step of FMI 2.0 FMUs, and its recorded rows, run in C
+(``orchestrator.compiled_step``): the same calls on the same arrays, ``_python_fast_step``
+their reference.
 
 **Time.** The run steps from start to stop by whole steps; when stop is not a whole number of
 steps from start, a last shorter step lands on stop exactly (as fmpy's ``simulate_fmu`` does),
