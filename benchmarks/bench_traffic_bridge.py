@@ -44,13 +44,13 @@ def measure(builder, step: float, stop: float) -> dict:
     t0 = time.perf_counter()
     sim.instantiate()
     init = time.perf_counter() - t0
-    sim.seconds.clear()
+    before = sim.seconds
     n_steps = int(round(stop / step))
     t0 = time.perf_counter()
     for _ in range(n_steps):
         sim.step()
     stepping = time.perf_counter() - t0
-    seconds = dict(sim.seconds)
+    seconds = {name: spent - before[name] for name, spent in sim.seconds.items()}
     sim.close()
     models = {n: Path(c.source_path).stem.split("-")[0] for n, c in system.components.items()}
     per_kind: dict[str, list] = defaultdict(lambda: [0.0, 0])  # seconds, instances
