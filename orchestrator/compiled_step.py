@@ -131,10 +131,11 @@ class CompiledStep:
             instance.get_failed(outputs[k][1], status, at)
         instance.get_logged_error(outputs[k][1], at)
 
-    def sampler(self, readers: list[tuple[FmuInstance, Batch, int, int]]) -> Sampler:
+    def sampler(self, readers: list[tuple[FmuInstance, Batch, int, int]], rows: np.ndarray
+                ) -> Sampler:  # fmt: skip
         """The recording of ``readers`` (``_Block.readers``: instance, batch, first and end
-        column) into a row, in C; the instances must be those of the program."""
-        return Sampler(self, readers)
+        column) into a row of ``rows``, in C; the instances must be those of the program."""
+        return Sampler(self, readers, rows)
 
     def sets(self) -> dict[tuple[str, int], int]:
         """{(instance, position among its input batches): sets made so far} (unchanged
@@ -164,8 +165,9 @@ def compiled_step(
         batches = [b for _, _, b, _ in inputs] + [b for _, b in outputs]
         if any(not isinstance(b, Batch) for b in batches):
             return None, f"instance '{sim_node.name}' exchanges a String"
-    if not kernel.load(SOURCE).available:
-        return None, kernel.load(SOURCE).reason
+    library = kernel.load(SOURCE)
+    if not library.available:
+        return None, library.reason
     return CompiledStep(program, clock, shared_real), ""
 
 
@@ -173,7 +175,8 @@ class Sampler:
     """One recorded row of ``_Block`` in C (``vbi_sample``): each batch got into its array, then
     copied (as floats) into its columns; the time spent adds up in the instance's seconds."""
 
-    def __init__(self, step: CompiledStep, readers: list[tuple[FmuInstance, Batch, int, int]]):
+    def __init__(self, step: CompiledStep, readers: list[tuple[FmuInstance, Batch, int, int]],
+                 rows: np.ndarray) -> None:  # fmt: skip
         node_of = {id(entry[0].instance): k for k, entry in enumerate(step._program)}
         self._readers = readers
         self._readings = (_Reading * max(len(readers), 1))()
@@ -188,15 +191,15 @@ class Sampler:
         )
         self._args = (ctypes.addressof(self._readings), len(readers))
         self._nodes = ctypes.addressof(step._nodes)
-        self._values: np.ndarray | None = None
-        self._base = self._stride = 0
+        if rows.dtype != np.float64 or not rows.flags.c_contiguous:
+            raise ValueError("Sampler: the rows must be a C-contiguous float64 array")
+        self._rows = rows  # kept alive: the C calls write into it
+        self._base, self._stride = rows.ctypes.data, rows.strides[0]
 
-    def sample(self, values: np.ndarray, row: int, at: float) -> None:
-        """Record the values at ``at`` into row ``row`` of ``values`` (float64, C order)."""
+    def sample(self, row: int, at: float) -> None:
+        """Record the values at ``at`` into row ``row`` of the rows."""
         step = self._step
         readings, n = self._args
-        if values is not self._values:  # the address of the block's rows, once
-            self._values, self._base, self._stride = values, values.ctypes.data, values.strides[0]
         address = self._base + row * self._stride
         if self._sample(readings, n, address, self._nodes, at, step._clock, step._stop_ref):
             stop = step._stop

@@ -311,7 +311,6 @@ class _Sending:
     def forget_sent(self) -> None:
         """The next ``unchanged`` is False (after the FMU's state was set back)."""
         self._sent = None
-        self.sent_valid[0] = 0
 
     def to_send(self, values: np.ndarray | None) -> bool:
         """Take ``values`` (if given) as the batch's values; whether a set must send them
@@ -355,6 +354,11 @@ class Batch(_Sending):
         # the compiled step's record of the same (orchestrator/compiled_step.py)
         self.sent_valid = np.zeros(1, dtype=np.int32)
 
+    def forget_sent(self) -> None:
+        """The next set sends, from Python or from the compiled step."""
+        super().forget_sent()
+        self.sent_valid[0] = 0
+
     def hand_sent_to(self, sent: np.ndarray) -> None:
         """From now on the compiled step (orchestrator/compiled_step.py) sets this batch and
         keeps the values it set last in ``sent`` (``sent_valid``): start it from ours."""
@@ -397,7 +401,6 @@ class TextBatch(_Sending):
         self.vr_address = self._vr.ctypes.data
         self.address = ctypes.addressof(self.buffer)
         self._sent: list[str] | None = None
-        self.sent_valid = np.zeros(1, dtype=np.int32)  # as Batch's (never compiled)
 
     def unchanged(self) -> bool:
         """Whether ``values`` equal those of the last call (and remember them if not)."""

@@ -197,8 +197,8 @@ class CoSimulation:
         self._instantiated = False
         self._history = False
         self._fast = False
-        self._compiled: CompiledStep | None = None  # the fast step in C, once it has run
-        self.compiled_reason = "not stepped yet"  # why the fast step is not compiled
+        self._compiled: CompiledStep | None = None  # the fast step in C (``instantiate``)
+        self.compiled_reason = "not instantiated"  # why the step is not compiled ('': it is)
         self.steps_done = 0
         self.unconverged = 0  # iterated steps that ran out of iterations before the tolerance
         #: how the run ended: "ok", "terminated" (an FMU ended it), or "failed"
@@ -383,6 +383,10 @@ class CoSimulation:
             self._wire()
             self._compile()
             self._initial_exchange()
+            if self._fast:  # after the exchange: it takes over what the Python calls sent
+                clock = clock_id(wallclock.perf_counter)
+                made = compiled_step(self._program, clock, self.shared["Real"])
+                self._compiled, self.compiled_reason = made
         except BaseException:
             self.close()
             raise
@@ -612,10 +616,6 @@ class CoSimulation:
     def _fast_step(self) -> None:
         """``_pass`` for plain Gauss–Seidel, flattened: the same calls, fewer Python frames;
         made in C (orchestrator/compiled_step.py) where every instance is an FMI 2.0 one."""
-        if self.compiled_reason == "not stepped yet":
-            clock = clock_id(wallclock.perf_counter)
-            made = compiled_step(self._program, clock, self.shared["Real"])
-            self._compiled, self.compiled_reason = made
         if self._compiled is not None:
             if not self._compiled.step(self.time, self.h):
                 self._check_finite(self.time + self.h)
@@ -889,15 +889,16 @@ class _Block:
         self.values = np.empty((BLOCK_ROWS, len(columns)), dtype=object if texts else float)
         self.times = np.empty(BLOCK_ROWS)
         self.rows = 0
-        self._texts = texts
-        self._compiled: Sampler | None = None  # the row in C, once the step is compiled
+        # the row in C where the step is compiled (numbers only)
+        compiled = sim._compiled if not texts else None
+        self._compiled: Sampler | None = (
+            compiled.sampler(self.readers, self.values) if compiled is not None else None
+        )
 
     def sample(self) -> None:
         row, time = self.rows, self.sim.time
-        if self._compiled is None and self.sim._compiled is not None and not self._texts:
-            self._compiled = self.sim._compiled.sampler(self.readers)
         if self._compiled is not None:
-            self._compiled.sample(self.values, row, time)
+            self._compiled.sample(row, time)
         else:
             values, seconds, clock = self.values[row], self.sim._seconds, wallclock.perf_counter
             for get, name, batch, start, stop in self._reads:
