@@ -14,6 +14,7 @@
  *   t18_inputs_ok(in)                                    1 if finite and v >= 0
  *   t18_step(p, prop, s, in, age, x_age)                 one step of prop->dt s; 1 on a bad input
  *   t18_forces(p, s, in, age, x_age, active, out)        contact points, loads, body outputs
+ *   t18_prop_fits(prop, dt, v, v_min, log_grid)          1 if prop is for step dt at speed v
  *
  * What stays in Python: the propagators (scipy expm of the model linearised at the speed's
  * 5 % grid point, Truck18Model._propagators) and the number of sub-steps, passed in t18_prop
@@ -67,6 +68,10 @@ typedef struct {
     int n;        /* sub-steps */
     t18_csr a_low;                 /* the lower half (18 x 36) of A */
     const double *phi0, *phi1, *phi2; /* 36 x 36: e^{Ah}, h phi1(Ah), h^2 phi2(Ah) */
+    /* the speed grid point they are for (Truck18Kernel.grid_key: the octave's lower end and
+     * the grid index); key_index -1: none (v lay on a rounding boundary) */
+    double key_v_low;
+    long key_index;
 } t18_prop;
 
 typedef struct {
@@ -295,6 +300,33 @@ int t18_step(const t18_params *p, const t18_prop *prop, t18_state *s, const t18_
     }
     s->has_prev = 1.0;
     return 0;
+}
+
+/* Truck18Kernel.grid_key in C, the same float math (libm's log2 and log, as Python's math):
+ * 1 and the octave's lower end and grid index of speed v (m/s), or 0 when v is not finite or
+ * lies within 1e-9 (relative) of a rounding boundary (Python then decides). */
+int t18_grid_key(double v, double v_min, double log_grid, double *v_low, long *index)
+{
+    if (!isfinite(v)) return 0;
+    double octave = log2(v > 1e-9 ? v : 1e-9);
+    double grid = log((v > v_min ? v : v_min) / v_min) / log_grid;
+    double low = floor(octave), at = floor(grid + 0.5);
+    double margin = fmin(fmin(octave - low, low + 1 - octave), fabs(grid + 0.5 - at));
+    if (margin < 1e-9 * (1 + fabs(grid))) return 0;
+    double power = ldexp(1.0, (int)low);
+    *v_low = v_min > power ? v_min : power;
+    *index = (long)at;
+    return 1;
+}
+
+/* 1 if the propagators in prop are those of step dt at speed v (Truck18Kernel.use would only
+ * note v), else 0 (Python must point prop at others first) */
+int t18_prop_fits(const t18_prop *prop, double dt, double v, double v_min, double log_grid)
+{
+    double v_low;
+    long index;
+    if (prop->dt != dt || !t18_grid_key(v, v_min, log_grid, &v_low, &index)) return 0;
+    return prop->key_index >= 0 && prop->key_v_low == v_low && prop->key_index == index;
 }
 
 int t18_forces(const t18_params *p, const t18_state *s, const t18_inputs *in, double age,

@@ -36,7 +36,13 @@ N_INPUTS = 27
 N_OUTPUTS = 38
 #: the ratio of the propagators' geometric speed grid (``Truck18Model._propagators``)
 SPEED_GRID_RATIO = 1.05
-_LOG_GRID = math.log(SPEED_GRID_RATIO)
+LOG_GRID = math.log(SPEED_GRID_RATIO)
+
+
+#: the lower half of each propagator set's A in CSR, by the id of A (the structs and the
+#: arrays they point at; A is kept, so an id is not reused while here): shared by every truck
+#: kernel, as Truck18Model's propagators are
+_LOWER_HALVES: dict[int, tuple[Any, list]] = {}
 
 
 class _Csr(ctypes.Structure):
@@ -73,7 +79,8 @@ class _Params(ctypes.Structure):
 
 class _Prop(ctypes.Structure):
     _fields_ = [("dt", _D), ("h", _D), ("n", ctypes.c_int), ("a_low", _Csr),
-                *((name, _P) for name in ("phi0", "phi1", "phi2"))]  # fmt: skip
+                *((name, _P) for name in ("phi0", "phi1", "phi2")),
+                ("key_v_low", _D), ("key_index", ctypes.c_long)]  # fmt: skip
 
 
 def grid_key(dt: float, v: float, v_min: float) -> tuple[float, float, int] | None:
@@ -84,7 +91,7 @@ def grid_key(dt: float, v: float, v_min: float) -> tuple[float, float, int] | No
     if not math.isfinite(v):
         return None
     octave = math.log2(max(v, 1e-9))
-    grid = math.log(max(v, v_min) / v_min) / _LOG_GRID
+    grid = math.log(max(v, v_min) / v_min) / LOG_GRID
     low, index = math.floor(octave), math.floor(grid + 0.5)
     if min(octave - low, low + 1 - octave, abs(grid + 0.5 - index)) < 1e-9 * (1 + abs(grid)):
         return None
@@ -124,10 +131,10 @@ class Truck18Kernel(VehicleBinding):
         s.mass_inv = _csr(model.mass_inv, self._keep)
         s.susp_map = _csr(model.spring_map[:4], self._keep)
         self.prop = _Prop()
+        self.prop.key_index = -1  # no propagators yet
         self.dt = self.v = -1.0  # what the propagators are for (none yet)
         self._key: tuple[float, float, int] | None = None  # and their grid_key
         self._v_min = p.v_min
-        self._props: dict[int, tuple[_Csr, list]] = {}  # the lower half of A in CSR, by id
         self._scratch = np.zeros(N_INPUTS)
         self._state = address(model._state)
         self._step = self.library.function("t18_step", [_P, _P, _P, _P, _D, _D], ctypes.c_int)
@@ -150,14 +157,18 @@ class Truck18Kernel(VehicleBinding):
         h = dt / n
         with single_thread():  # an expm on a new grid point: BLAS threads would spin after
             a, phi0, phi1, phi2 = m._propagators(h, v)  # cached there, alive with the model
-        low = self._props.get(id(a))
+        low = _LOWER_HALVES.get(id(a))
         if low is None or low[1][0] is not a:
+            if len(_LOWER_HALVES) >= 1024:
+                _LOWER_HALVES.clear()
             keep: list = [a]
-            low = self._props[id(a)] = (_csr(a[N_DOF:], keep), keep)
+            low = _LOWER_HALVES[id(a)] = (_csr(a[N_DOF:], keep), keep)
         p = self.prop
         p.dt, p.h, p.n, p.a_low = dt, h, n, low[0]
         p.phi0, p.phi1, p.phi2 = address(phi0), address(phi1), address(phi2)
+        p.key_v_low, p.key_index = (key[1], key[2]) if key is not None else (0.0, -1)
         self.dt, self.v, self._key = dt, v, key
+        self._in_use = (phi0, phi1, phi2, low)  # what prop points at, whatever the caches drop
 
     def step_inputs(self, inputs: VehicleInputs, dt: float) -> None:
         """``Truck18Model.step(dt, inputs)`` (ETD2) in C."""

@@ -160,10 +160,12 @@ class Fleet:
         self._x = np.zeros(len(self.models))  # each slot's front axle at the last step, m
         self._active = np.zeros(len(self.models), dtype=bool)  # the vehicles on the road
         # the slots active now and those stepping (on the road before and after), with the
-        # int8 views the kernel reads: buffers, so that no step makes arrays for the kernel
+        # int8 views the kernel reads (of _active too): buffers, so that no step makes arrays
+        # for the kernel
         self._now = np.zeros(len(self.models), dtype=bool)
         self._stepping = np.zeros(len(self.models), dtype=bool)
         self._now8, self._stepping8 = self._now.view(np.int8), self._stepping.view(np.int8)
+        self._active8 = self._active.view(np.int8)
         # wheel-steps in the air and wheel-steps counted, while a wheel is on count_on (m)
         self.counts = np.zeros(2, dtype=np.int64)
         self.count_on: tuple[float, float] = (0.0, math.inf)
@@ -201,10 +203,14 @@ class Fleet:
     def deck_changed(self) -> bool:
         """Whether the deck values differ from those ``deck_age`` counts from; if so, they are
         taken as the deck now (age 0)."""
+        if self.kernel is not None:
+            if not self.kernel.deck_changed():  # the same comparison and copy in C
+                return False
         # a != b and any, into a buffer: array_equal's checks cost more than the comparison
-        if not np.not_equal(self.deck, self._deck_seen, out=self._deck_differs).any():
+        elif np.not_equal(self.deck, self._deck_seen, out=self._deck_differs).any():
+            self._deck_seen[:] = self.deck
+        else:
             return False
-        self._deck_seen[:] = self.deck
         self.deck_age = 0.0
         return True
 
@@ -270,13 +276,19 @@ class Fleet:
             self._write(x, v, y)
             return
         self.deck_changed()
-        stepping = np.logical_and(active, self._active, out=self._stepping)  # they drive
-        for k in np.flatnonzero(active != self._active):  # arrivals and departures
-            if active[k]:
-                self._activate(k, float(x[k]), float(v[k]), float(y[k]))
-            else:
-                self.models[k].deactivate()
-        self._active[:] = active
+        stepping = self._stepping  # the slots that drive: on the road before and after
+        if self.kernel is not None:
+            changes = self.kernel.activity(self._now8, self._active8, self._stepping8)
+        else:
+            np.logical_and(active, self._active, out=stepping)
+            changes = 1  # the loop below finds them
+        if changes:
+            for k in np.flatnonzero(active != self._active):  # arrivals and departures
+                if active[k]:
+                    self._activate(k, float(x[k]), float(v[k]), float(y[k]))
+                else:
+                    self.models[k].deactivate()
+            self._active[:] = active
         if self.kernel is not None:
             bad = self.kernel.step(self._stepping8, self._x, x, v, y, dt / n_sub, n_sub)
             if bad:

@@ -5,8 +5,11 @@
  *
  * What stays in Python: a slot's activation and deactivation (static equilibrium, the truck's
  * S-path draw), the vehicles' propagators (scipy expm; Truck18Kernel.use, QuarterCarKernel.use
- * point each vehicle's struct at those of its speed and sub-step). Everything is owned by
- * Python; fleet_t only points at it. Units SI, signs as in the vehicle kernels (Fz > 0 down).
+ * point each vehicle's struct at those of its speed and sub-step). fleet_step first checks
+ * that every stepping truck's propagators are those of its speed's grid point and names the
+ * trucks whose are not, so that Python is asked only when a truck's speed crosses a grid
+ * point. Everything is owned by Python; fleet_t only points at it. Units SI, signs as in the
+ * vehicle kernels (Fz > 0 down).
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -17,6 +20,7 @@
 
 #define FLEET_QC 0
 #define FLEET_T18 1
+#define FLEET_STALE (-1) /* fleet_step: some trucks' propagators are for another speed */
 
 typedef struct {
     int64_t n_slots;
@@ -32,7 +36,21 @@ typedef struct {
     int64_t n_wheels;
     const double *deck;         /* (4, n_wheels): the deck's w, dw/dt, dw/dx, v per wheel */
     double deck_age;            /* s since the deck values' instant, at the step's start */
+    double *deck_seen;          /* (4, n_wheels): the deck values deck_age counts from */
+    double log_grid;            /* log of the trucks' speed-grid ratio (truck18_kernel.py) */
+    int8_t *stale;              /* (n_slots,): the trucks fleet_step found with stale maps */
 } fleet_t;
+
+/* Fleet.deck_changed: 1, and the deck copied into deck_seen, if any deck value differs from
+ * deck_seen's (compared by !=, as numpy's not_equal: a NaN always differs), else 0 */
+int64_t fleet_deck_changed(const fleet_t *f)
+{
+    int64_t n = 4 * f->n_wheels, i = 0;
+    while (i < n && !(f->deck[i] != f->deck_seen[i])) i++;
+    if (i == n) return 0;
+    for (; i < n; i++) f->deck_seen[i] = f->deck[i];
+    return 1;
+}
 
 /* the road (elevation m, slope 1) under n contact points */
 static void fleet_surface(const fleet_t *f, int n, const double *x, const double *y, double *r,
@@ -104,12 +122,35 @@ static int fleet_vehicle(const fleet_t *f, int64_t k, double x, double v, double
     return 0;
 }
 
+/* Fleet.step's count of the slots: stepping[k] = now[k] && was[k] (on the road before and
+ * after the step); returns how many slots arrive or leave (now[k] != was[k]) */
+int64_t fleet_activity(const fleet_t *f, const int8_t *now, const int8_t *was, int8_t *stepping)
+{
+    int64_t changes = 0;
+    for (int64_t k = 0; k < f->n_slots; k++) {
+        stepping[k] = now[k] && was[k];
+        changes += now[k] != was[k];
+    }
+    return changes;
+}
+
 /* Fleet.step's sub-steps for the slots with stepping[k]: each vehicle from x0[k] to x1[k] in
  * n_sub sub-steps of h s (the length its maps or propagators are for); returns 1 + k for the
- * first slot with a bad input, else 0. */
+ * first slot with a bad input, else 0. With check, first: FLEET_STALE, and stale[k] = 1 for
+ * each stepping truck whose propagators are not those of step h at speed v[k] (nothing is
+ * stepped then). */
 int64_t fleet_step(const fleet_t *f, const int8_t *stepping, const double *x0, const double *x1,
-                   const double *v, const double *y, double h, int64_t n_sub)
+                   const double *v, const double *y, double h, int64_t n_sub, int64_t check)
 {
+    int64_t stale = 0;
+    for (int64_t k = 0; check && k < f->n_slots; k++) {
+        int fits = !stepping[k] || f->kind[k] != FLEET_T18 ||
+                   t18_prop_fits((const t18_prop *)f->maps[k], h, v[k],
+                                 ((const t18_params *)f->params[k])->v_min, f->log_grid);
+        f->stale[k] = !fits;
+        stale += !fits;
+    }
+    if (stale) return FLEET_STALE;
     for (int64_t k = 0; k < f->n_slots; k++) {
         if (!stepping[k]) continue;
         for (int64_t j = 0; j < n_sub; j++) {

@@ -3,8 +3,10 @@
 ``FleetKernel(fleet)`` points the C struct at every slot's vehicle kernel (their parameter,
 map or propagator, and state structs: fmus/vehicles' bindings, which the vehicle models own),
 the road's compiled profile and the fleet's output arrays, so that a communication step of the
-whole traffic is two C calls. It is available only when every part is compiled; the Python
-methods of fleet.py stay the definition.
+whole traffic is a few C calls: the deck's check, the step (which asks for a truck's new
+propagators only when its speed moves to another grid point) and the loads' write. It is
+available only when every part is compiled; the Python methods of fleet.py stay the
+definition.
 """
 
 from __future__ import annotations
@@ -16,12 +18,15 @@ from typing import Any
 import numpy as np
 
 from fmus.common import kernel as compiled
+from fmus.vehicles.truck18_kernel import LOG_GRID
 
 SOURCE = Path(__file__).with_name("fleet_kernel.c")
 _P = ctypes.c_void_p
 _I = ctypes.c_int64
 _D = ctypes.c_double
 KIND = {"quarter_car": 0, "truck18": 1}
+#: what ``fleet_step`` returns when some trucks' propagators are for other speeds
+STALE = -1
 
 
 class _Fleet(ctypes.Structure):
@@ -33,6 +38,9 @@ class _Fleet(ctypes.Structure):
         ("n_wheels", _I),
         ("deck", _P),
         ("deck_age", _D),
+        ("deck_seen", _P),
+        ("log_grid", _D),
+        ("stale", _P),
     ]
 
 
@@ -52,7 +60,6 @@ class FleetKernel(compiled.Binding):
             return
         self.fleet = fleet
         kernels = [m.kernel for m in fleet.models]
-        self._trucks = [k for k, m in enumerate(fleet.models) if m.n_wheels == 4]
         self._keep = [
             np.array([KIND["truck18" if m.n_wheels == 4 else "quarter_car"] for m in fleet.models],
                      dtype=np.int64),
@@ -68,10 +75,15 @@ class FleetKernel(compiled.Binding):
         s.road = road_kernel.profile_address if road_kernel is not None else None
         s.park_x = fleet.config.park_x
         s.n_wheels = fleet.n_wheels
+        s.log_grid = LOG_GRID
+        self._stale = np.zeros(len(fleet.models), dtype=np.int8)
+        s.stale = self._stale.ctypes.data
         self.bind_outputs()
         self._ref = ctypes.byref(s)
-        self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _D, _I], _I)
+        self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _D, _I, _I], _I)
         self._write = self.library.function("fleet_write", [_P, _P, _P, _P, _P, _I], _I)
+        self._deck_changed = self.library.function("fleet_deck_changed", [_P], _I)
+        self._activity = self.library.function("fleet_activity", [_P, _P, _P, _P], _I)
         self._h = -1.0
         # the data addresses of the arrays passed per call, by identity: the FMU passes the
         # same input arrays every step, and .ctypes.data costs a microsecond and more apiece
@@ -81,6 +93,17 @@ class FleetKernel(compiled.Binding):
         """Point the struct at the fleet's output and deck arrays (updated in place)."""
         for name in ("wheel_x", "wheel_y", "fz", "fy", "fz_static", "counts", "deck"):
             setattr(self.struct, name, getattr(self.fleet, name).ctypes.data)
+        self.struct.deck_seen = self.fleet._deck_seen.ctypes.data
+
+    def deck_changed(self) -> bool:
+        """``Fleet.deck_changed``'s comparison and copy (the fleet resets its deck_age)."""
+        return bool(self._deck_changed(self._ref))
+
+    def activity(self, now: np.ndarray, was: np.ndarray, stepping: np.ndarray) -> int:
+        """``stepping`` = ``now`` and ``was`` (int8 slots active after and before the step);
+        how many slots arrive or leave."""
+        at = self._address
+        return self._activity(self._ref, at(now), at(was), at(stepping))
 
     def step(self, stepping: np.ndarray, x0: np.ndarray, x1: np.ndarray, v: np.ndarray,
              y: np.ndarray, h: float, n_sub: int) -> int:  # fmt: skip
@@ -92,12 +115,15 @@ class FleetKernel(compiled.Binding):
                 if model.n_wheels == 1:
                     model.kernel.use(h)
             self._h = h
-        for k in self._trucks:  # the truck's propagators: at its speed's grid point
-            if stepping[k]:
-                models[k].kernel.use(h, float(v[k]))
         self.struct.deck_age = self.fleet.deck_age
         at = self._address
-        return self._step(self._ref, at(stepping), at(x0), at(x1), at(v), at(y), h, n_sub)
+        args = (self._ref, at(stepping), at(x0), at(x1), at(v), at(y), h, n_sub)
+        status = self._step(*args, 1)
+        if status != STALE:
+            return status
+        for k in np.flatnonzero(self._stale):  # the truck's propagators: at its speed's point
+            models[k].kernel.use(h, float(v[k]))
+        return self._step(*args, 0)
 
     def write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
               count: bool = True) -> int:  # fmt: skip

@@ -223,6 +223,53 @@ def test_truck18_kernel_keeps_its_propagators_while_the_speed_stays_on_its_grid_
         assert kernel.prop.n == n and kernel.prop.phi0 == phi0.ctypes.data
 
 
+def test_the_c_grid_key_is_python_s_and_says_when_the_propagators_fit():
+    """``t18_grid_key`` (the fleet kernel's check, in C) gives ``grid_key``'s octave end and
+    grid index for every speed, near every rounding boundary too (where both give none), and
+    ``t18_prop_fits`` says yes exactly when ``Truck18Kernel.use`` would only note v."""
+    import ctypes
+
+    from fmus.vehicles.truck18_kernel import LOG_GRID, SPEED_GRID_RATIO, grid_key
+
+    model = Truck18Model(truck_params())
+    kernel, v_min = model.kernel, model.p.v_min
+    c_key = kernel.library.function(
+        "t18_grid_key",
+        [ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p],
+        ctypes.c_int,
+    )
+    fits = kernel.library.function(
+        "t18_prop_fits", [ctypes.c_void_p, *[ctypes.c_double] * 4], ctypes.c_int
+    )
+    edges = np.concatenate(
+        [2.0 ** np.arange(-2, 6), v_min * SPEED_GRID_RATIO ** (np.arange(80) + 0.5)]
+    )
+    rng = np.random.default_rng(5)
+    speeds = np.concatenate([rng.uniform(0.0, 45.0, 4000), edges, edges * (1 + 1e-12),
+                             edges * (1 - 1e-12), edges * (1 + 3e-9), [0.0, v_min, np.nan,
+                             np.inf]])  # fmt: skip
+    v_low, index = ctypes.c_double(), ctypes.c_long()
+    near = 0
+    for v in speeds.tolist():
+        key = grid_key(1e-3, v, v_min)
+        found = c_key(v, v_min, LOG_GRID, ctypes.byref(v_low), ctypes.byref(index))
+        near += key is None
+        assert (found == 1) == (key is not None), v
+        if key is not None:
+            assert (v_low.value, index.value) == key[1:], v
+    assert near >= len(edges)  # the boundaries were tried
+    prop = ctypes.addressof(kernel.prop)
+    assert not fits(prop, 1e-3, 20.0, v_min, LOG_GRID)  # no propagators yet
+    for v in np.linspace(3.0, 30.0, 1500).tolist():
+        expected = kernel.dt == 1e-3 and grid_key(1e-3, v, v_min) not in (None, kernel._key)
+        before = (kernel._key, kernel.prop.phi0)
+        kernel.use(1e-3, v)  # after it, the propagators are v's
+        assert fits(prop, 1e-3, v, v_min, LOG_GRID) == (grid_key(1e-3, v, v_min) is not None)
+        assert not fits(prop, 2e-3, v, v_min, LOG_GRID)  # another step
+        if expected:  # v's key was another: use made others
+            assert (kernel._key, kernel.prop.phi0) != before
+
+
 def test_truck18_kernel_outputs_equal_the_numpy_adapter_path():
     """t18_forces against the numpy path (contact_points, contact_forces, accelerations,
     suspension extension, contact fractions), inputs carried over a step, and inactive."""
