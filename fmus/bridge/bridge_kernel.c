@@ -288,27 +288,53 @@ int bridge_advance(const bridge_t *b, int n, const double *in, int ld, double dt
     return 0;
 }
 
-/* x = K^-1 b for the banded upper Cholesky factor U (K = U^T U) in LAPACK storage
- * band[(kd + i - j) * n + j] = U[i][j]: forward U^T y = b, then back U x = y, in place. */
-static void banded_solve(const double *band, int kd, int n, double *x)
+/* One system K x = b of a banded solve: the upper Cholesky factor U (K = U^T U) in LAPACK
+ * storage band[(kd + i - j) * n + j] = U[i][j], and x (b on entry, x on return). */
+typedef struct {
+    const double *band;
+    int kd, n;
+    double *x;
+} banded_t;
+
+/* row j of the forward sweep U^T y = b */
+static inline void forward_row(const banded_t *s, int j)
 {
-    for (int j = 0; j < n; j++) {
-        double s = x[j];
-        int i0 = j - kd > 0 ? j - kd : 0;
-        for (int i = i0; i < j; i++) s -= band[(kd + i - j) * n + j] * x[i];
-        x[j] = s / band[kd * n + j];
-    }
-    for (int i = n - 1; i >= 0; i--) {
-        double s = x[i];
-        int j1 = i + kd < n - 1 ? i + kd : n - 1;
-        for (int j = i + 1; j <= j1; j++) s -= band[(kd + i - j) * n + j] * x[j];
-        x[i] = s / band[kd * n + i];
-    }
+    const double *band = s->band;
+    int kd = s->kd, n = s->n, i0 = j - kd > 0 ? j - kd : 0;
+    double *x = s->x, sum = x[j];
+    for (int i = i0; i < j; i++) sum -= band[(kd + i - j) * n + j] * x[i];
+    x[j] = sum / band[kd * n + j];
 }
 
-/* The static field of gathered loads on one DOF group's free DOFs, by one banded solve. */
-static void static_field(const double *band, int kd, int n_free, const long *free, int per,
-                         const double *fj, const nodal_t *g, double *x)
+/* row i of the back sweep U x = y */
+static inline void back_row(const banded_t *s, int i)
+{
+    const double *band = s->band;
+    int kd = s->kd, n = s->n, j1 = i + kd < n - 1 ? i + kd : n - 1;
+    double *x = s->x, sum = x[i];
+    for (int j = i + 1; j <= j1; j++) sum -= band[(kd + i - j) * n + j] * x[j];
+    x[i] = sum / band[kd * n + i];
+}
+
+/* The ``count`` systems solved side by side, row by row: each row of a sweep waits on the
+ * division of the row before, so independent systems interleaved keep several rows in flight
+ * (the arithmetic of each is that of its own solve, in the same order). */
+static void banded_solve(const banded_t *systems, int count)
+{
+    int rows = 0;
+    for (int k = 0; k < count; k++) rows = systems[k].n > rows ? systems[k].n : rows;
+    for (int j = 0; j < rows; j++)
+        for (int k = 0; k < count; k++)
+            if (j < systems[k].n) forward_row(&systems[k], j);
+    for (int r = 0; r < rows; r++)
+        for (int k = 0; k < count; k++)
+            if (r < systems[k].n) back_row(&systems[k], systems[k].n - 1 - r);
+}
+
+/* The right-hand side of the static field of gathered loads on one DOF group's free DOFs
+ * into x, as a system to solve. */
+static banded_t static_load(const double *band, int kd, int n_free, const long *free, int per,
+                            const double *fj, const nodal_t *g, double *x)
 {
     for (int i = 0; i < n_free; i++) x[i] = 0.0;
     for (long k = 0; k < g->count; k++)
@@ -316,7 +342,8 @@ static void static_field(const double *band, int kd, int n_free, const long *fre
             long r = free[per * g->nodes[k] + d];
             if (r >= 0) x[r] += fj[per * k + d];
         }
-    banded_solve(band, kd, n_free, x);
+    banded_t system = {band, kd, n_free, x};
+    return system;
 }
 
 /* The static field of gathered loads at node i's ``per`` DOFs of one group: from the banded
@@ -376,21 +403,24 @@ void bridge_read(const bridge_t *b, int n_points, const double *x, const double 
         double sweep_l = 2.0 * b->n_free_l * (b->kd_l + 1.0);
         double sweeps = (have_v ? 0 : sweep_v) + (have_vb ? 0 : sweep_v) + (have_l ? 0 : sweep_l);
         if (pairs > sweeps) {
+            banded_t systems[3];
+            int count = 0;
             if (!have_v) {
-                static_field(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3, gn->fv, gn,
-                             mn->field_v);
+                systems[count++] = static_load(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3,
+                                               gn->fv, gn, mn->field_v);
                 mn->field_stamp_v = mn->stamp;
             }
             if (!have_vb) {
-                static_field(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3, gb->fv, gb,
-                             mb->field_v);
+                systems[count++] = static_load(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3,
+                                               gb->fv, gb, mb->field_v);
                 mb->field_stamp_v = mb->stamp;
             }
             if (!have_l) {
-                static_field(b->band_l, b->kd_l, b->n_free_l, b->free_l, 2, gn->fl, gn,
-                             mn->field_l);
+                systems[count++] = static_load(b->band_l, b->kd_l, b->n_free_l, b->free_l, 2,
+                                               gn->fl, gn, mn->field_l);
                 mn->field_stamp_l = mn->stamp;
             }
+            banded_solve(systems, count);
             field_v = mn->field_v;
             field_vb = mb->field_v;
             field_l = mn->field_l;
