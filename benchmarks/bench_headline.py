@@ -13,8 +13,9 @@ beside). Side by side in one process:
    adapter, no FMI: the reference); the deck deflections of each beside the FMI run's;
 2. busy traffic (CA, rho = 0.30), fully coupled at 1 ms: one FMU per vehicle (target >= 1x),
    a few simulated seconds (``--busy-seconds``);
-3. the same traffic on the fleet path at 5 ms (every vehicle in the WheelLoads FMU, the deck
-   fed back; target >= 25x), ``--fleet-seconds`` of it;
+3. the same traffic at 5 ms with every vehicle in the WheelLoads FMU (target >= 25x),
+   ``--fleet-seconds`` of it: on the fleet path (the deck fed back to the vehicles, the
+   study's path) and on the edwl path (one-way equivalent dynamic wheel loads: no feedback);
 4. one study case (``orchestrator.studies.cases.run_case``: year 20, alpha = 5 %, rho = 0.15,
    replicate 0 of the study's seed; 40 s of traffic on the fleet path; target <= 2 s wall on
    one worker) on the study's default engine (in-process) and through the FMI calls, each
@@ -206,7 +207,7 @@ def main() -> None:
         "--fleet-seconds",
         type=float,
         default=40.0,
-        help="simulated s of the busy traffic on the fleet path (5 ms steps)",
+        help="simulated s of the busy traffic at 5 ms (fleet and edwl paths)",
     )
     parser.add_argument(
         "--skip-monolith",
@@ -239,7 +240,7 @@ def main() -> None:
         + (" --skip-monolith" if args.skip_monolith else "")
     )
     show(
-        f"shortened runs: busy traffic coupled {args.busy_seconds:g} s and on the fleet path "
+        f"shortened runs: busy traffic coupled {args.busy_seconds:g} s and at 5 ms "
         f"{args.fleet_seconds:g} s of simulated time (a study case runs 40 s)"
     )
     show("")
@@ -266,9 +267,12 @@ def main() -> None:
         add(f"busy rho 0.30, path coupled, 1 ms: {engine}", run, target)
     fleet = traffic_system("busy_fleet", path="fleet", stop=args.fleet_seconds, step=5e-3,
                            **busy)  # fmt: skip
-    for engine, target in (("fmi", 25.0), ("in-process", None)):
-        run = through_master(fleet, engine, traffic_record_patterns())
-        add(f"busy rho 0.30, path fleet, 5 ms: {engine}", run, target)
+    edwl = traffic_system("busy_edwl", path="edwl", stop=args.fleet_seconds, step=5e-3,
+                          **busy)  # fmt: skip
+    for (path, system), engine in itertools.product((("fleet", fleet), ("edwl", edwl)),
+                                                    ("fmi", "in-process")):  # fmt: skip
+        run = through_master(system, engine, traffic_record_patterns())
+        add(f"busy rho 0.30, path {path}, 5 ms: {engine}", run, 25.0)
 
     show("")
     show(f"{'study case (run_case, 40 s of traffic)':<58} {'CPU s':>7} {'wall s':>7} "

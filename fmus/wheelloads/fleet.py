@@ -278,7 +278,7 @@ class Fleet:
         self.deck_changed()
         stepping = self._stepping  # the slots that drive: on the road before and after
         if self.kernel is not None:
-            changes = self.kernel.activity(self._now8, self._active8, self._stepping8)
+            changes = self.kernel.activity()
         else:
             np.logical_and(active, self._active, out=stepping)
             changes = 1  # the loop below finds them
@@ -290,7 +290,7 @@ class Fleet:
                     self.models[k].deactivate()
             self._active[:] = active
         if self.kernel is not None:
-            bad = self.kernel.step(self._stepping8, self._x, x, v, y, dt / n_sub, n_sub)
+            bad = self.kernel.step(x, v, y, dt / n_sub, n_sub)
             if bad:
                 self._python_step(stepping, x, v, y, dt, n_sub, only=bad - 1)  # names it
         else:
@@ -335,7 +335,7 @@ class Fleet:
         if not self.config.dynamics:
             self._write_static(active, x, y)
             return
-        if self.kernel is not None and not self.kernel.write(self._now8, x, v, y, count):
+        if self.kernel is not None and not self.kernel.write(x, v, y, count):
             return
         lo, hi = self.count_on
         for k, model in enumerate(self.models):

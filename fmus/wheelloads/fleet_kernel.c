@@ -39,6 +39,10 @@ typedef struct {
     double *deck_seen;          /* (4, n_wheels): the deck values deck_age counts from */
     double log_grid;            /* log of the trucks' speed-grid ratio (truck18_kernel.py) */
     int8_t *stale;              /* (n_slots,): the trucks fleet_step found with stale maps */
+    /* per slot: active now, active before the step, stepping (both), the front axle at the
+     * last step (the fleet's buffers), and the slots' x, v, y now (the caller's arrays) */
+    int8_t *now, *was, *stepping;
+    const double *x0, *x, *v, *y;
 } fleet_t;
 
 /* Fleet.deck_changed: 1, and the deck copied into deck_seen, if any deck value differs from
@@ -124,24 +128,25 @@ static int fleet_vehicle(const fleet_t *f, int64_t k, double x, double v, double
 
 /* Fleet.step's count of the slots: stepping[k] = now[k] && was[k] (on the road before and
  * after the step); returns how many slots arrive or leave (now[k] != was[k]) */
-int64_t fleet_activity(const fleet_t *f, const int8_t *now, const int8_t *was, int8_t *stepping)
+int64_t fleet_activity(const fleet_t *f)
 {
     int64_t changes = 0;
     for (int64_t k = 0; k < f->n_slots; k++) {
-        stepping[k] = now[k] && was[k];
-        changes += now[k] != was[k];
+        f->stepping[k] = f->now[k] && f->was[k];
+        changes += f->now[k] != f->was[k];
     }
     return changes;
 }
 
-/* Fleet.step's sub-steps for the slots with stepping[k]: each vehicle from x0[k] to x1[k] in
+/* Fleet.step's sub-steps for the slots with stepping[k]: each vehicle from x0[k] to x[k] in
  * n_sub sub-steps of h s (the length its maps or propagators are for); returns 1 + k for the
  * first slot with a bad input, else 0. With check, first: FLEET_STALE, and stale[k] = 1 for
  * each stepping truck whose propagators are not those of step h at speed v[k] (nothing is
  * stepped then). */
-int64_t fleet_step(const fleet_t *f, const int8_t *stepping, const double *x0, const double *x1,
-                   const double *v, const double *y, double h, int64_t n_sub, int64_t check)
+int64_t fleet_step(const fleet_t *f, double h, int64_t n_sub, int64_t check)
 {
+    const int8_t *stepping = f->stepping;
+    const double *x0 = f->x0, *x1 = f->x, *v = f->v, *y = f->y;
     int64_t stale = 0;
     for (int64_t k = 0; check && k < f->n_slots; k++) {
         int fits = !stepping[k] || f->kind[k] != FLEET_T18 ||
@@ -162,11 +167,13 @@ int64_t fleet_step(const fleet_t *f, const int8_t *stepping, const double *x0, c
     return 0;
 }
 
-/* Fleet._write: every wheel's contact point and loads now, the deck carried forward over
- * deck_age; inactive slots parked; the wheel-steps on [count_lo, count_hi] counted if count. */
-int64_t fleet_write(const fleet_t *f, const int8_t *active, const double *x, const double *v,
-                    const double *y, int64_t count)
+/* Fleet._write: every wheel's contact point and loads now (the slots active now at x, v, y),
+ * the deck carried forward over deck_age; inactive slots parked; the wheel-steps on
+ * [count_lo, count_hi] counted if count. */
+int64_t fleet_write(const fleet_t *f, int64_t count)
 {
+    const int8_t *active = f->now;
+    const double *x = f->x, *v = f->v, *y = f->y;
     for (int64_t k = 0; k < f->n_slots; k++) {
         int64_t w = f->first_wheel[k];
         int n = f->kind[k] == FLEET_T18 ? 4 : 1;

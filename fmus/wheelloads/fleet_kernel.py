@@ -41,6 +41,7 @@ class _Fleet(ctypes.Structure):
         ("deck_seen", _P),
         ("log_grid", _D),
         ("stale", _P),
+        *((name, _P) for name in ("now", "was", "stepping", "x0", "x", "v", "y")),
     ]
 
 
@@ -78,16 +79,18 @@ class FleetKernel(compiled.Binding):
         s.log_grid = LOG_GRID
         self._stale = np.zeros(len(fleet.models), dtype=np.int8)
         s.stale = self._stale.ctypes.data
+        # the fleet's slot buffers (int8 views of its bools; filled in place, never rebound)
+        s.now, s.was, s.stepping = (a.ctypes.data for a in (fleet._now8, fleet._active8,
+                                                             fleet._stepping8))  # fmt: skip
+        s.x0 = fleet._x.ctypes.data
+        self._slots: tuple = ()  # the slot arrays x, v, y the struct points at
         self.bind_outputs()
         self._ref = ctypes.byref(s)
-        self._step = self.library.function("fleet_step", [_P, _P, _P, _P, _P, _P, _D, _I, _I], _I)
-        self._write = self.library.function("fleet_write", [_P, _P, _P, _P, _P, _I], _I)
+        self._step = self.library.function("fleet_step", [_P, _D, _I, _I], _I)
+        self._write = self.library.function("fleet_write", [_P, _I], _I)
         self._deck_changed = self.library.function("fleet_deck_changed", [_P], _I)
-        self._activity = self.library.function("fleet_activity", [_P, _P, _P, _P], _I)
+        self._activity = self.library.function("fleet_activity", [_P], _I)
         self._h = -1.0
-        # the data addresses of the arrays passed per call, by identity: the FMU passes the
-        # same input arrays every step, and .ctypes.data costs a microsecond and more apiece
-        self._addresses: dict[int, tuple[np.ndarray, int]] = {}
 
     def bind_outputs(self) -> None:
         """Point the struct at the fleet's output and deck arrays (updated in place)."""
@@ -99,16 +102,15 @@ class FleetKernel(compiled.Binding):
         """``Fleet.deck_changed``'s comparison and copy (the fleet resets its deck_age)."""
         return bool(self._deck_changed(self._ref))
 
-    def activity(self, now: np.ndarray, was: np.ndarray, stepping: np.ndarray) -> int:
-        """``stepping`` = ``now`` and ``was`` (int8 slots active after and before the step);
-        how many slots arrive or leave."""
-        at = self._address
-        return self._activity(self._ref, at(now), at(was), at(stepping))
+    def activity(self) -> int:
+        """The fleet's ``_stepping`` = its slots active now and before; how many slots arrive
+        or leave."""
+        return self._activity(self._ref)
 
-    def step(self, stepping: np.ndarray, x0: np.ndarray, x1: np.ndarray, v: np.ndarray,
-             y: np.ndarray, h: float, n_sub: int) -> int:  # fmt: skip
-        """``Fleet.step``'s sub-steps for the slots with ``stepping`` (int8); 0, or 1 + k for a
-        slot k with a bad input (nothing is checked before: the Python path names it)."""
+    def step(self, x: np.ndarray, v: np.ndarray, y: np.ndarray, h: float, n_sub: int) -> int:
+        """``Fleet.step``'s sub-steps of the slots stepping (the fleet's ``_stepping``) from the
+        fleet's ``_x`` to ``x``; 0, or 1 + k for a slot k with a bad input (nothing is checked
+        before: the Python path names it)."""
         models = self.fleet.models
         if h != self._h:  # the quarter cars' maps depend on the sub-step only
             for model in models:
@@ -116,32 +118,32 @@ class FleetKernel(compiled.Binding):
                     model.kernel.use(h)
             self._h = h
         self.struct.deck_age = self.fleet.deck_age
-        at = self._address
-        args = (self._ref, at(stepping), at(x0), at(x1), at(v), at(y), h, n_sub)
-        status = self._step(*args, 1)
+        self._point_at(x, v, y)
+        status = self._step(self._ref, h, n_sub, 1)
         if status != STALE:
             return status
         for k in np.flatnonzero(self._stale):  # the truck's propagators: at its speed's point
             models[k].kernel.use(h, float(v[k]))
-        return self._step(*args, 0)
+        return self._step(self._ref, h, n_sub, 0)
 
-    def write(self, active: np.ndarray, x: np.ndarray, v: np.ndarray, y: np.ndarray,
-              count: bool = True) -> int:  # fmt: skip
-        """``Fleet._write`` for ``active`` (int8): 0, or 1 + k for a slot k with a bad input."""
+    def write(self, x: np.ndarray, v: np.ndarray, y: np.ndarray, count: bool = True) -> int:
+        """``Fleet._write`` for the slots active now (the fleet's ``_now``): 0, or 1 + k for
+        a slot k with a bad input."""
         s = self.struct
         s.count_lo, s.count_hi = self.fleet.count_on
         s.deck_age = self.fleet.deck_age
-        at = self._address
-        return self._write(self._ref, at(active), at(x), at(v), at(y), int(count))
+        self._point_at(x, v, y)
+        return self._write(self._ref, int(count))
 
-    def _address(self, array: np.ndarray) -> int:
-        """The data address of ``array`` (C-contiguous), looked up by the array's identity."""
-        known = self._addresses.get(id(array))
-        if known is not None and known[0] is array:
-            return known[1]
-        if not array.flags.c_contiguous:
-            raise ValueError("FleetKernel: arrays passed to the kernel must be C-contiguous")
-        if len(self._addresses) > 64:  # arrays made per call: keep the lookup small
-            self._addresses.clear()
-        self._addresses[id(array)] = (array, array.ctypes.data)
-        return array.ctypes.data
+    def _point_at(self, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
+        """Point the struct at the slot arrays x, v, y (an FMU passes the same ones every
+        step: then nothing is done)."""
+        slots = self._slots
+        if slots and slots[0] is x and slots[1] is v and slots[2] is y:
+            return
+        for array in (x, v, y):
+            if array.dtype != float or not array.flags.c_contiguous:
+                raise ValueError("FleetKernel: slot arrays must be C-contiguous floats")
+        s = self.struct
+        s.x, s.v, s.y = x.ctypes.data, v.ctypes.data, y.ctypes.data
+        self._slots = (x, v, y)
