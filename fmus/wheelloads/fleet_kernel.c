@@ -1,7 +1,8 @@
 /* The fleet's step of fmus/wheelloads/fleet.py, compiled: every traffic slot's vehicle driven
  * along the road in one call, with the vehicles' own per-vehicle kernels (included below) and
- * the road's query. Fleet.step and Fleet._write (their Python is the definition and the
- * tests' reference; tests/unit/test_wheelloads_fleet.py checks the two agree to round-off).
+ * the road's query. Fleet.step (with Fleet.deck_changed and the count of the slots that stay,
+ * arrive or leave) and Fleet._write (their Python is the definition and the tests'
+ * reference; tests/unit/test_wheelloads_fleet.py checks the two agree to round-off).
  *
  * What stays in Python: a slot's activation and deactivation (static equilibrium, the truck's
  * S-path draw), the vehicles' propagators (scipy expm; Truck18Kernel.use, QuarterCarKernel.use

@@ -3,8 +3,9 @@
 ``FleetKernel(fleet)`` points the C struct at every slot's vehicle kernel (their parameter,
 map or propagator, and state structs: fmus/vehicles' bindings, which the vehicle models own),
 the road's compiled profile and the fleet's output arrays, so that a communication step of the
-whole traffic is a few C calls: the deck's check, the step (which asks for a truck's new
-propagators only when its speed moves to another grid point) and the loads' write. It is
+whole traffic is a few C calls: the deck's check, the count of the slots, the step (which
+asks for a truck's new propagators only when its speed moves to another grid point) and the
+loads' write. The slot arrays and the fleet's buffers are pointed at once, not passed. It is
 available only when every part is compiled; the Python methods of fleet.py stay the
 definition.
 """
