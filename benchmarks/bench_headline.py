@@ -1,9 +1,10 @@
-"""The headline figures: how much faster than real time the project's runs are, one run each.
+"""The headline figures: how much faster than real time the project's runs are.
 
-Each figure is one run, timed in CPU seconds of this process (``time.process_time``: what the
-run costs, whatever else the shared machine is doing) and in wall seconds; the real-time
-factor is the simulated time over the CPU time of the steps (instantiation apart, reported
-beside). Side by side in one process:
+Each figure is the least costly of ``--repeats`` runs, the repeats going round all the figures
+in turn (a shared machine's noise only ever adds time, and comes in spells), timed in CPU
+seconds of this process (``time.process_time``: what the run costs, whatever else the shared
+machine is doing) and in wall seconds; the real-time factor is the simulated time over the CPU
+time of the steps (instantiation apart, reported beside). Side by side in one process:
 
 1. one Truck18 crossing the 5-span bridge with 100 m of approach on a class-C road at 1 ms,
    fully coupled through the FMUs (``ssp/examples/truck_crossing.ssd``,
@@ -18,12 +19,12 @@ beside). Side by side in one process:
    study's path) and on the edwl path (one-way equivalent dynamic wheel loads: no feedback);
 4. one study case (``orchestrator.studies.cases.run_case``: year 20, alpha = 5 %, rho = 0.15,
    replicate 0 of the study's seed; 40 s of traffic on the fleet path; target <= 2 s wall on
-   one worker) on the study's default engine (in-process) and through the FMI calls, each
-   twice: the first call of the process (it may build the case's FMU variants) and again (a
-   worker's later cases).
+   one worker) on the study's default engine (in-process) and through the FMI calls: the first
+   call of the process (it may build the case's FMU variants; once) and again (a worker's later
+   cases; the least of the repeats).
 
 Prints the table and writes benchmarks/results/headline.txt (and headline.json); asserts
-nothing. About two minutes on the 2-core machine:
+nothing. About twenty seconds a repeat on the 2-core machine:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_headline.py
 """
@@ -36,6 +37,7 @@ import json
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -209,6 +211,7 @@ def main() -> None:
         default=40.0,
         help="simulated s of the busy traffic at 5 ms (fleet and edwl paths)",
     )
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each figure")
     parser.add_argument(
         "--skip-monolith",
         action="store_true",
@@ -229,14 +232,14 @@ def main() -> None:
             figures[-1]["wall_s_per_instance"] = run["seconds"]
             show(f"{'':<4}wall s per instance: {per_instance(run['seconds'])}")
 
-    show("headline figures, one run each, side by side in one process")
+    show("headline figures, side by side in one process: each the least costly of its runs")
     show(
         "xRT = simulated s / s of the steps (CPU: this process's CPU time; wall: elapsed); "
         "set-up = instantiation, CPU s; a target is met on xRT CPU"
     )
     show(
         f"command: .venv/bin/python benchmarks/bench_headline.py --busy-seconds "
-        f"{args.busy_seconds:g} --fleet-seconds {args.fleet_seconds:g}"
+        f"{args.busy_seconds:g} --fleet-seconds {args.fleet_seconds:g} --repeats {args.repeats}"
         + (" --skip-monolith" if args.skip_monolith else "")
     )
     show(
@@ -247,48 +250,73 @@ def main() -> None:
     show(HEAD)
     spans = [SPANS.format("*")]
     truck = truck_crossing_system()
-    fmi = through_master(truck, "fmi", spans)
-    add("truck crossing, class C, 1 ms: FMUs (fmi)", fmi, 10.0)
-    inproc = through_master(truck, "in-process", spans)
-    add("truck crossing, class C, 1 ms: in-process", inproc, 50.0)
-    differences = [f"in-process {deflection_difference(inproc['data'], fmi['data']):.1e}"]
-    if not args.skip_monolith:
-        mono = monolithic_truck_crossing(truck)
-        add("truck crossing, class C, 1 ms: monolithic (ref.)", mono, None)
-        differences.append(f"monolithic {deflection_difference(mono['data'], fmi['data']):.1e}")
-    show(f"{'':<4}deck deflections, max |w - w_fmi| / max |w_fmi|: {', '.join(differences)}")
-
     road = {**road_parameters(11), "year": 10.0, "alpha": 0.03}
     busy = {"rho": 0.30, "seed": 3, "road": road}
     coupled = traffic_system("busy_coupled", path="coupled", stop=args.busy_seconds, step=1e-3,
                              **busy)  # fmt: skip
-    for engine, target in (("fmi", 1.0), ("in-process", None)):
-        run = through_master(coupled, engine, traffic_record_patterns())
-        add(f"busy rho 0.30, path coupled, 1 ms: {engine}", run, target)
     fleet = traffic_system("busy_fleet", path="fleet", stop=args.fleet_seconds, step=5e-3,
                            **busy)  # fmt: skip
     edwl = traffic_system("busy_edwl", path="edwl", stop=args.fleet_seconds, step=5e-3,
                           **busy)  # fmt: skip
+    # (label, one run, target), in the table's order
+    runs: list[tuple[str, Callable[[], dict[str, Any]], float | None]] = [
+        ("truck crossing, class C, 1 ms: FMUs (fmi)",
+         lambda: through_master(truck, "fmi", spans), 10.0),
+        ("truck crossing, class C, 1 ms: in-process",
+         lambda: through_master(truck, "in-process", spans), 50.0),
+    ]  # fmt: skip
+    if not args.skip_monolith:
+        runs.append(("truck crossing, class C, 1 ms: monolithic (ref.)",
+                     lambda: monolithic_truck_crossing(truck), None))  # fmt: skip
+    for engine, target in (("fmi", 1.0), ("in-process", None)):
+        runs.append((f"busy rho 0.30, path coupled, 1 ms: {engine}",
+                     lambda e=engine: through_master(coupled, e, traffic_record_patterns()),
+                     target))  # fmt: skip
     for (path, system), engine in itertools.product((("fleet", fleet), ("edwl", edwl)),
                                                     ("fmi", "in-process")):  # fmt: skip
-        run = through_master(system, engine, traffic_record_patterns())
-        add(f"busy rho 0.30, path {path}, 5 ms: {engine}", run, 25.0)
+        runs.append((f"busy rho 0.30, path {path}, 5 ms: {engine}",
+                     lambda s=system, e=engine: through_master(s, e, traffic_record_patterns()),
+                     25.0))  # fmt: skip
+    # the repeats go round every figure in turn: a slow spell of the shared machine costs one
+    # run of several figures, not every run of one
+    best: dict[str, dict[str, Any]] = {}
+    for _ in range(args.repeats):
+        for label, run, _ in runs:
+            result = run()
+            if label not in best or result["steps"].cpu < best[label]["steps"].cpu:
+                best[label] = result
+    for label, _, target in runs:
+        add(label, best[label], target)
+    fmi = best[runs[0][0]]["data"]
+    compared = {"in-process": runs[1][0]}
+    if not args.skip_monolith:
+        compared["monolithic"] = runs[2][0]
+    differences = [f"{name} {deflection_difference(best[label]['data'], fmi):.1e}"
+                   for name, label in compared.items()]  # fmt: skip
+    show(f"{'':<4}deck deflections, max |w - w_fmi| / max |w_fmi|: {', '.join(differences)}")
 
     show("")
     show(f"{'study case (run_case, 40 s of traffic)':<58} {'CPU s':>7} {'wall s':>7} "
          f"{'target':>7} {'met':>4}")  # fmt: skip
-    for engine, call in itertools.product(("in-process", "fmi"), ("first call", "again")):
-        options = {} if engine == ENGINE else {"engine": engine}
-        spec = CaseSpec(year=20, alpha=0.05, rho=0.15, seed=0, options=options,
-                        study_seed=StudyGrid().study_seed)  # fmt: skip
-        with tempfile.TemporaryDirectory() as workdir, Timed() as case:
-            run_case(spec, Path(workdir))
+    engines = ("in-process", "fmi")
+    times: dict[tuple[str, str], list[Timed]] = {}
+    for k in range(1 + args.repeats):  # the first call of each engine once, then the repeats
+        for engine in engines:
+            options = {} if engine == ENGINE else {"engine": engine}
+            spec = CaseSpec(year=20, alpha=0.05, rho=0.15, seed=0, options=options,
+                            study_seed=StudyGrid().study_seed)  # fmt: skip
+            with tempfile.TemporaryDirectory() as workdir, Timed() as timed:
+                run_case(spec, Path(workdir))
+            times.setdefault((engine, "first call" if k == 0 else "again"), []).append(timed)
+    for (engine, call), timed in times.items():
+        case = min(timed, key=lambda t: t.wall)
         met = case.wall <= 2.0
         label = f"year 20, α 5 %, ρ 0.15, rep. 0, {engine}: {call}"
         show(f"{label:<58} {case.cpu:7.2f} {case.wall:7.2f} {'<=2 s':>7} "
              f"{'yes' if met else 'no':>4}")  # fmt: skip
-        figures.append({"run": f"study case {spec.case_id}: {call}", "cpu_s": case.cpu,
-                        "wall_s": case.wall, "target_wall_s": 2.0, "met": met})  # fmt: skip
+        figures.append({"run": f"study case {spec.case_id} {engine}: {call}",
+                        "cpu_s": case.cpu, "wall_s": case.wall, "target_wall_s": 2.0,
+                        "met": met})  # fmt: skip
     show("(a case's whole wall time: set-up, 40 s of traffic on the fleet path at 5 ms, summary)")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text("\n".join(lines) + "\n")
