@@ -204,15 +204,15 @@ class Fleet:
         """Whether the deck values differ from those ``deck_age`` counts from; if so, they are
         taken as the deck now (age 0)."""
         if self.kernel is not None:
-            if not self.kernel.deck_changed():  # the same comparison and copy in C
-                return False
-        # a != b and any, into a buffer: array_equal's checks cost more than the comparison
-        elif np.not_equal(self.deck, self._deck_seen, out=self._deck_differs).any():
-            self._deck_seen[:] = self.deck
+            changed = self.kernel.deck_changed()  # the same comparison and copy, in C
         else:
-            return False
-        self.deck_age = 0.0
-        return True
+            # a != b and any, into a buffer: array_equal's checks cost more than the comparison
+            changed = bool(np.not_equal(self.deck, self._deck_seen, out=self._deck_differs).any())
+            if changed:
+                self._deck_seen[:] = self.deck
+        if changed:
+            self.deck_age = 0.0
+        return changed
 
     @property
     def lift_off_steps(self) -> int:
