@@ -63,8 +63,8 @@ class CompiledStep:
     """The program of ``CoSimulation._compile`` (one entry per instance, in step order) as
     ``vbi_step``'s nodes. ``seconds()`` is the time spent on each instance so far."""
 
-    def __init__(self, program: list, clock: int, shared_real: np.ndarray) -> None:
-        self.library = kernel.load(SOURCE)
+    def __init__(self, program: list, clock: int, shared_real: np.ndarray, library: Any) -> None:
+        self.library = library  # step_kernel.c's, compiled (``kernel.load``)
         self._keep: list[Any] = []  # every array and struct the nodes point at
         self._program = program
         self._nodes = (_Node * len(program))()
@@ -125,11 +125,12 @@ class CompiledStep:
         status, at, k = int(stop.status), float(stop.at), int(stop.index)
         if stop.call == 1:
             instance.set_failed(inputs[k][2], status, at)  # (it forgets what was sent)
-        if stop.call == 2:
+        elif stop.call == 2:
             instance.step_failed(status, at, h)
-        if stop.call == 3:
+        elif stop.call == 3:
             instance.get_failed(outputs[k][1], status, at)
-        instance.get_logged_error(outputs[k][1], at)
+        else:  # a get that returned fine, after which the FMU logged an error
+            instance.get_logged_error(outputs[k][1], at)
 
     def sampler(self, readers: list[tuple[FmuInstance, Batch, int, int]], rows: np.ndarray
                 ) -> Sampler:  # fmt: skip
@@ -168,7 +169,7 @@ def compiled_step(
     library = kernel.load(SOURCE)
     if not library.available:
         return None, library.reason
-    return CompiledStep(program, clock, shared_real), ""
+    return CompiledStep(program, clock, shared_real, library), ""
 
 
 class Sampler:
@@ -206,4 +207,5 @@ class Sampler:
             instance, batch, _, _ = self._readers[stop.index]
             if stop.call == 3:
                 instance.get_failed(batch, int(stop.status), at)
-            instance.get_logged_error(batch, at)
+            else:  # the get returned fine, and the FMU logged an error
+                instance.get_logged_error(batch, at)

@@ -326,7 +326,7 @@ int t18_prop_fits(const t18_prop *prop, double dt, double v, double v_min, doubl
     double v_low;
     long index;
     if (prop->dt != dt || !t18_grid_key(v, v_min, log_grid, &v_low, &index)) return 0;
-    return prop->key_index >= 0 && prop->key_v_low == v_low && prop->key_index == index;
+    return prop->key_v_low == v_low && prop->key_index == index; /* index >= 0: never -1 */
 }
 
 int t18_forces(const t18_params *p, const t18_state *s, const t18_inputs *in, double age,
