@@ -1,4 +1,4 @@
-/* The 18-DOF truck's step of fmus/vehicles/truck18_model.py, compiled: the same arithmetic
+/* The 18-DOF truck's step of fmus/vehicles/truck18_model.py, compiled: the same equations
  * as Truck18Model.step with method "etd2" (Cox & Matthews' ETD2RK over n sub-steps, the
  * linear part exact through the propagators e^{Ah}, h phi1(Ah), h^2 phi2(Ah)), its force
  * evaluation _forces (radial patch force with pointwise lift-off, tyre.radial_patch_force;
@@ -25,6 +25,9 @@
  * order, as VehicleSlave.current_inputs does. Units SI; DOF order and signs as in
  * truck18_model.py (q: x, y, z, roll, pitch, yaw, x_a1..4, y_a1..4, z_a1..4).
  */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("O3") /* vectorise the propagators' products (no fast-math: IEEE sums) */
+#endif
 #include <math.h>
 
 #define T18_N 18
@@ -44,7 +47,6 @@ typedef struct {
     int n_patch;              /* points over the patch length */
     const double *xi;         /* n_patch: point positions from the patch centre, m */
     const double *weight;     /* n_patch: cell lengths, m */
-    const double *cos_theta;  /* n_patch */
     const double *profile;    /* (4, n_patch): static compression profile, m */
     double weight_sum;        /* sum of weight, m (as numpy sums it) */
     double k_len[4], c_len[4];     /* radial stiffness N/m^2 and damping N s/m^2 per length */
@@ -60,14 +62,19 @@ typedef struct {
     double v_min;                  /* slips are computed as at v_min below it, m/s */
     t18_csr k_susp, c_susp;        /* 18 x 18 suspension stiffness and damping */
     t18_csr mass_inv;              /* 18 x 18 */
+    t18_csr mass_inv_tyres;        /* 18 x 12: its columns 6..17, where the tyre forces act */
     t18_csr susp_map;              /* 4 x 18: vertical suspension extensions of q */
 } t18_params;
 
 typedef struct {
     double dt, h; /* communication step and sub-step (dt / n), s */
     int n;        /* sub-steps */
-    t18_csr a_low;                 /* the lower half (18 x 36) of A */
-    const double *phi0, *phi1, *phi2; /* 36 x 36: e^{Ah}, h phi1(Ah), h^2 phi2(Ah) */
+    /* D (18 x 36): the suspension's -M^-1 [K, C] less the lower half of A, i.e. what the
+     * tyres' linearisation puts in A; N's rows before first_row are exactly zero */
+    t18_csr remainder_map;
+    int first_row;
+    /* 36 x 36 by columns (column k at phi + 36 k): e^{Ah}, h phi1(Ah), h^2 phi2(Ah) */
+    const double *phi0, *phi1, *phi2;
     /* the speed grid point they are for (Truck18Kernel.grid_key: the octave's lower end and
      * the grid index); key_index -1: none (v lay on a rounding boundary) */
     double key_v_low;
@@ -118,32 +125,17 @@ static double t18_clip(double x, double lo, double hi)
     return x < hi ? x : hi;
 }
 
-/* out = m (rows x cols of a row-major matrix of row length stride, from column col0) @ x,
- * four rows at a time: four independent sums in flight, each in the dense order */
-static void t18_matvec(const double *m, int rows, int cols, int stride, int col0,
-                       const double *x, double *out)
+/* out = m[:, col0 : col0 + cols] @ x for a matrix of ``rows`` rows stored by columns (column
+ * k at m + k * rows): one column at a time over all rows, so that the compiler keeps several
+ * rows' sums in a vector register; each row's sum still adds its terms in column order. */
+static void t18_matvec(const double *restrict m, int rows, int cols, int col0,
+                       const double *restrict x, double *restrict out)
 {
-    int i = 0;
-    for (; i + 4 <= rows; i += 4) {
-        const double *r0 = m + (long)i * stride + col0, *r1 = r0 + stride, *r2 = r1 + stride,
-                     *r3 = r2 + stride;
-        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-        for (int k = 0; k < cols; k++) {
-            s0 += r0[k] * x[k];
-            s1 += r1[k] * x[k];
-            s2 += r2[k] * x[k];
-            s3 += r3[k] * x[k];
-        }
-        out[i] = s0;
-        out[i + 1] = s1;
-        out[i + 2] = s2;
-        out[i + 3] = s3;
-    }
-    for (; i < rows; i++) {
-        const double *r = m + (long)i * stride + col0;
-        double s = 0.0;
-        for (int k = 0; k < cols; k++) s += r[k] * x[k];
-        out[i] = s;
+    for (int i = 0; i < rows; i++) out[i] = 0.0;
+    for (int k = 0; k < cols; k++) {
+        const double *restrict column = m + (long)(col0 + k) * rows;
+        double xk = x[k];
+        for (int i = 0; i < rows; i++) out[i] += column[i] * xk;
     }
 }
 
@@ -195,11 +187,10 @@ static double t18_gim(double stiffness, double slip, double capacity)
     return cs * ln2 + capacity * (1.0 - 3.0 * ln2 + 2.0 * ln2 * ln);
 }
 
-/* Truck18Model._forces at tau: the generalised force f (18) and the tyre forces on the
- * ground fz, fy, fx with the patch contact fractions (4 each) */
-static void t18_eval(const t18_params *p, const double *q, const double *qd, const t18_ctx *c,
-                     double tau, double *f, double *fz, double *fy, double *fx,
-                     double *contact)
+/* Truck18Model._forces at tau, its tyre part: the tyre forces on the ground fz, fy, fx with
+ * the patch contact fractions (4 each) */
+static void t18_tyres(const t18_params *p, const double *q, const double *qd, const t18_ctx *c,
+                      double tau, double *fz, double *fy, double *fx, double *contact)
 {
     const int left[4] = {0, 0, 2, 2}, right[4] = {1, 1, 3, 3};
     const int n = p->n_patch;
@@ -214,11 +205,11 @@ static void t18_eval(const t18_params *p, const double *q, const double *qd, con
         double force = 0.0, touching = 0.0;
         const double *profile = p->profile + (long)i * n;
         for (int j = 0; j < n; j++) {
+            /* the radial deformation U = vertical / cos(theta) and its force per length
+             * (k U + c U') cos(theta): cos(theta) > 0 cancels, from the test U > 0 too */
             double vertical = profile[j] + compression + c->slope[i] * p->xi[j];
-            double radial = vertical / p->cos_theta[j];
-            double radial_rate = rate / p->cos_theta[j];
-            double density = (p->k_len[i] * radial + p->c_len[i] * radial_rate) * p->cos_theta[j];
-            if (radial > 0.0) {
+            double density = p->k_len[i] * vertical + p->c_len[i] * rate;
+            if (vertical > 0.0) {
                 force += (density > 0.0 ? density : 0.0) * p->weight[j];
                 touching += p->weight[j];
             }
@@ -242,26 +233,46 @@ static void t18_eval(const t18_params *p, const double *q, const double *qd, con
         double slip = qd[6 + i] * c->inv_v;
         fx[i] = -t18_sign(slip) * t18_gim(p->c_slip[i], fabs(slip), p->mu_x * fz[i]);
     }
-    double kq[T18_N], cqd[T18_N];
-    t18_csr_mv(&p->k_susp, q, kq);
-    t18_csr_mv(&p->c_susp, qd, cqd);
-    for (int i = 0; i < T18_N; i++) f[i] = -kq[i] - cqd[i];
+}
+
+/* the tyre forces as generalised forces on DOFs 6..17 (x_a, y_a, z_a), static loads off */
+static void t18_tyre_dofs(const t18_params *p, const double *fz, const double *fy,
+                          const double *fx, double *t)
+{
     for (int i = 0; i < 4; i++) {
-        f[14 + i] += fz[i] - p->static_load[i];
-        f[10 + i] += fy[i];
-        f[6 + i] += fx[i];
+        t[i] = fx[i];
+        t[4 + i] = fy[i];
+        t[8 + i] = fz[i] - p->static_load[i];
     }
 }
 
-/* the lower half of N(y, tau) = y' - A y (the upper half, q' - q', is exactly zero) */
+/* Truck18Model._forces at tau, whole: the generalised force f (18) and the tyre forces */
+static void t18_eval(const t18_params *p, const double *q, const double *qd, const t18_ctx *c,
+                     double tau, double *f, double *fz, double *fy, double *fx,
+                     double *contact)
+{
+    double kq[T18_N], cqd[T18_N], t[12];
+    t18_tyres(p, q, qd, c, tau, fz, fy, fx, contact);
+    t18_tyre_dofs(p, fz, fy, fx, t);
+    t18_csr_mv(&p->k_susp, q, kq);
+    t18_csr_mv(&p->c_susp, qd, cqd);
+    for (int i = 0; i < T18_N; i++) f[i] = -kq[i] - cqd[i];
+    for (int i = 0; i < 12; i++) f[6 + i] += t[i];
+}
+
+/* the lower half of N(y, tau) = y' - A y (the upper half, q' - q', is exactly zero). The
+ * suspension is linear, so that M^-1 f - A y (truck18_model.py) is D y + M^-1 t, with t the
+ * tyre forces on DOFs 6..17: the same to round-off, in far fewer products (56 instead of
+ * 458 for the default truck: D holds only the tyres' 40 terms). */
 static void t18_remainder(const t18_params *p, const t18_prop *prop, const double *y,
                           const t18_ctx *c, double tau, double *out)
 {
-    double f[T18_N], fz[4], fy[4], fx[4], contact[4], acc[T18_N], ay[T18_N];
-    t18_eval(p, y, y + T18_N, c, tau, f, fz, fy, fx, contact);
-    t18_csr_mv(&p->mass_inv, f, acc);
-    t18_csr_mv(&prop->a_low, y, ay);
-    for (int i = 0; i < T18_N; i++) out[i] = acc[i] - ay[i];
+    double fz[4], fy[4], fx[4], contact[4], t[12], dy[T18_N], mt[T18_N];
+    t18_tyres(p, y, y + T18_N, c, tau, fz, fy, fx, contact);
+    t18_tyre_dofs(p, fz, fy, fx, t);
+    t18_csr_mv(&prop->remainder_map, y, dy);
+    t18_csr_mv(&p->mass_inv_tyres, t, mt);
+    for (int i = 0; i < T18_N; i++) out[i] = dy[i] + mt[i];
 }
 
 int t18_step(const t18_params *p, const t18_prop *prop, t18_state *s, const t18_inputs *in,
@@ -271,6 +282,7 @@ int t18_step(const t18_params *p, const t18_prop *prop, t18_state *s, const t18_
     t18_ctx c;
     t18_context(p, s, in, age, x_age, &c);
     const double h = prop->h;
+    const int r0 = prop->first_row; /* N is zero above it: the phi columns there add zeros */
     double y[T18_2N], mid[T18_2N], n0[T18_N], n1[T18_N], tmp[T18_2N];
     for (int i = 0; i < T18_N; i++) {
         y[i] = s->q[i];
@@ -280,12 +292,12 @@ int t18_step(const t18_params *p, const t18_prop *prop, t18_state *s, const t18_
     for (int k = 0; k < prop->n; k++) {
         /* a = e^{Ah} y + h phi1 N(y, 0);  y+ = a + h phi2 (N(a, h) - N(y, 0)) / h */
         t18_remainder(p, prop, y, &c, tau, n0);
-        t18_matvec(prop->phi0, T18_2N, T18_2N, T18_2N, 0, y, mid);
-        t18_matvec(prop->phi1, T18_2N, T18_N, T18_2N, T18_N, n0, tmp);
+        t18_matvec(prop->phi0, T18_2N, T18_2N, 0, y, mid);
+        t18_matvec(prop->phi1, T18_2N, T18_N - r0, T18_N + r0, n0 + r0, tmp);
         for (int i = 0; i < T18_2N; i++) mid[i] += tmp[i];
         t18_remainder(p, prop, mid, &c, tau + h, n1);
         for (int i = 0; i < T18_N; i++) n1[i] -= n0[i];
-        t18_matvec(prop->phi2, T18_2N, T18_N, T18_2N, T18_N, n1, tmp);
+        t18_matvec(prop->phi2, T18_2N, T18_N - r0, T18_N + r0, n1 + r0, tmp);
         for (int i = 0; i < T18_2N; i++) y[i] = mid[i] + tmp[i] / h;
         tau += h;
     }

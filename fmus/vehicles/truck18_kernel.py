@@ -24,6 +24,8 @@ from fmus.vehicles.quarter_car_kernel import pack_inputs
 
 SOURCE = Path(__file__).with_name("truck18_kernel.c")
 N_DOF = 18
+#: the DOFs the tyre forces act on: x_a1..4, y_a1..4, z_a1..4
+TYRE_DOFS = slice(6, 18)
 _P = ctypes.c_void_p
 _D = ctypes.c_double
 _D4 = ctypes.c_double * 4
@@ -37,12 +39,6 @@ N_OUTPUTS = 38
 #: the ratio of the propagators' geometric speed grid (``Truck18Model._propagators``)
 SPEED_GRID_RATIO = 1.05
 LOG_GRID = math.log(SPEED_GRID_RATIO)
-
-
-#: the lower half of each propagator set's A in CSR, by the id of A (the structs and the
-#: arrays they point at; A is kept, so an id is not reused while here): shared by every truck
-#: kernel, as Truck18Model's propagators are
-_LOWER_HALVES: dict[int, tuple[Any, list]] = {}
 
 
 class _Csr(ctypes.Structure):
@@ -65,7 +61,7 @@ def _csr(matrix: np.ndarray, keep: list) -> _Csr:
 class _Params(ctypes.Structure):
     _fields_ = [
         ("n_patch", ctypes.c_int),
-        *((name, _P) for name in ("xi", "weight", "cos_theta", "profile")),
+        *((name, _P) for name in ("xi", "weight", "profile")),
         ("weight_sum", _D),
         ("k_len", _D4), ("c_len", _D4), ("static_load", _D4),
         ("k_ty", _D), ("c_ty", _D),
@@ -73,14 +69,39 @@ class _Params(ctypes.Structure):
         *((name, _D) for name in ("mu_x", "mu_y", "alpha_max", "gamma_max")),
         ("track", _D4), ("offsets", _D4), ("lateral", _D4),
         ("v_min", _D),
-        *((name, _Csr) for name in ("k_susp", "c_susp", "mass_inv", "susp_map")),
+        *((name, _Csr) for name in ("k_susp", "c_susp", "mass_inv", "mass_inv_tyres",
+                                    "susp_map")),
     ]  # fmt: skip
 
 
 class _Prop(ctypes.Structure):
-    _fields_ = [("dt", _D), ("h", _D), ("n", ctypes.c_int), ("a_low", _Csr),
-                *((name, _P) for name in ("phi0", "phi1", "phi2")),
+    _fields_ = [("dt", _D), ("h", _D), ("n", ctypes.c_int), ("remainder_map", _Csr),
+                ("first_row", ctypes.c_int), *((name, _P) for name in ("phi0", "phi1", "phi2")),
                 ("key_v_low", _D), ("key_index", ctypes.c_long)]  # fmt: skip
+
+
+class PropagatorTables:
+    """What ``t18_prop`` points at for one set of propagators (A, e^{Ah}, h phi1, h^2 phi2)
+    of a model: the propagators by columns, the remainder map D = -M^-1 [K, C] of the
+    suspension less the lower half of A (what the tyres' linearisation adds to A), in CSR, and
+    the first row where N = D y + M^-1 t can be nonzero (t: the tyre forces, on TYRE_DOFS)."""
+
+    def __init__(self, model: Any, a: np.ndarray, *phis: np.ndarray) -> None:
+        self.phi0 = phis[0]  # the key's array, alive while this is
+        self.by_columns = [np.ascontiguousarray(phi.T) for phi in phis]
+        suspension = np.hstack([-model.mass_inv @ model.k_susp, -model.mass_inv @ model.c_susp])
+        d = suspension - a[N_DOF:]
+        self._keep: list[np.ndarray] = []
+        self.remainder_map = _csr(d, self._keep)
+        tyres = model.mass_inv[:, TYRE_DOFS]
+        rows = np.flatnonzero(np.any(d != 0.0, axis=1) | np.any(tyres != 0.0, axis=1))
+        self.first_row = int(rows[0]) if rows.size else N_DOF
+
+
+#: what a truck kernel's propagators point at for each propagator set, by the id of its e^{Ah}
+#: (kept in it, so an id is not reused while here): shared by every truck kernel, as
+#: Truck18Model's propagators are
+_PROP_TABLES: dict[int, PropagatorTables] = {}
 
 
 def grid_key(dt: float, v: float, v_min: float) -> tuple[float, float, int] | None:
@@ -118,7 +139,7 @@ class Truck18Kernel(VehicleBinding):
 
         s = self.params = _Params()
         s.n_patch = len(model.xi)
-        s.xi, s.weight, s.cos_theta = own(model.xi), own(model.weight), own(model.cos_theta)
+        s.xi, s.weight = own(model.xi), own(model.weight)
         s.profile = own(model.static_profile)
         s.weight_sum = float(model.weight.sum())  # the sum numpy forms in radial_patch_force
         s.k_len[:], s.c_len[:], s.static_load[:] = model.k_len, model.c_len, model.static_load
@@ -129,11 +150,13 @@ class Truck18Kernel(VehicleBinding):
         s.v_min = p.v_min
         s.k_susp, s.c_susp = _csr(model.k_susp, self._keep), _csr(model.c_susp, self._keep)
         s.mass_inv = _csr(model.mass_inv, self._keep)
+        s.mass_inv_tyres = _csr(model.mass_inv[:, TYRE_DOFS], self._keep)
         s.susp_map = _csr(model.spring_map[:4], self._keep)
         self.prop = _Prop()
         self.prop.key_index = -1  # no propagators yet
         self.dt = self.v = -1.0  # what the propagators are for (none yet)
         self._key: tuple[float, float, int] | None = None  # and their grid_key
+        self.tables: PropagatorTables | None = None  # what prop points at (none yet)
         self._v_min = p.v_min
         self._scratch = np.zeros(N_INPUTS)
         self._state = address(model._state)
@@ -157,18 +180,18 @@ class Truck18Kernel(VehicleBinding):
         h = dt / n
         with single_thread():  # an expm on a new grid point: BLAS threads would spin after
             a, phi0, phi1, phi2 = m._propagators(h, v)  # cached there, alive with the model
-        low = _LOWER_HALVES.get(id(a))
-        if low is None or low[1][0] is not a:
-            if len(_LOWER_HALVES) >= 1024:
-                _LOWER_HALVES.clear()
-            keep: list = [a]
-            low = _LOWER_HALVES[id(a)] = (_csr(a[N_DOF:], keep), keep)
+        tables = _PROP_TABLES.get(id(phi0))
+        if tables is None or tables.phi0 is not phi0:
+            if len(_PROP_TABLES) >= 1024:
+                _PROP_TABLES.clear()
+            tables = _PROP_TABLES[id(phi0)] = PropagatorTables(m, a, phi0, phi1, phi2)
         p = self.prop
-        p.dt, p.h, p.n, p.a_low = dt, h, n, low[0]
-        p.phi0, p.phi1, p.phi2 = address(phi0), address(phi1), address(phi2)
+        p.dt, p.h, p.n = dt, h, n
+        p.remainder_map, p.first_row = tables.remainder_map, tables.first_row
+        p.phi0, p.phi1, p.phi2 = (address(phi) for phi in tables.by_columns)
         p.key_v_low, p.key_index = (key[1], key[2]) if key is not None else (0.0, -1)
         self.dt, self.v, self._key = dt, v, key
-        self._in_use = (phi0, phi1, phi2, low)  # what prop points at, whatever the caches drop
+        self.tables = tables  # what prop points at, whatever the cache drops
 
     def step_inputs(self, inputs: VehicleInputs, dt: float) -> None:
         """``Truck18Model.step(dt, inputs)`` (ETD2) in C."""

@@ -220,7 +220,8 @@ def test_truck18_kernel_keeps_its_propagators_while_the_speed_stays_on_its_grid_
         kernel.use(1e-3, v)
         n = model.substeps(1e-3, v)
         a, phi0, *_ = model._propagators(1e-3 / n, v)
-        assert kernel.prop.n == n and kernel.prop.phi0 == phi0.ctypes.data
+        assert kernel.prop.n == n and kernel.tables.phi0 is phi0
+        assert kernel.prop.phi0 == kernel.tables.by_columns[0].ctypes.data
 
 
 def test_the_c_grid_key_is_python_s_and_says_when_the_propagators_fit():
