@@ -51,10 +51,13 @@ typedef struct {
     int has_flex;         /* FE model: exact statics from flex_*, else the modal sum */
     const double *node_x, *omega2, *damping;
     const double *phi_v, *phi_l, *flex_v, *flex_l;
-    /* the same flexibilities as banded Cholesky factors (LAPACK upper storage) of each
-     * group's free-DOF stiffness; free_*: row of a group DOF there, -1 if restrained */
+    /* the same flexibilities as the upper Cholesky factors U (K = U^T U) of each group's
+     * free-DOF stiffness, half-bandwidth kd, twice: by rows (n_free, kd + 1), row j
+     * U[j][j .. j + kd], and by columns (n_free, kd + 1), column j U[j - kd .. j][j], each
+     * with 1 / U[j][j] in place of U[j][j]; free_*: row of a group DOF there, -1 if
+     * restrained */
     int kd_v, kd_l, n_free_v, n_free_l;
-    const double *band_v, *band_l;
+    const double *band_rows_v, *band_cols_v, *band_rows_l, *band_cols_l;
     const long *free_v, *free_l;
     const double *mid_phi_w, *mid_phi_v, *mid_static_w, *mid_static_v;
     const long *support_z;
@@ -288,32 +291,37 @@ int bridge_advance(const bridge_t *b, int n, const double *in, int ld, double dt
     return 0;
 }
 
-/* One system K x = b of a banded solve: the upper Cholesky factor U (K = U^T U) in LAPACK
- * storage band[(kd + i - j) * n + j] = U[i][j], and x (b on entry, x on return). */
+/* One system K x = b of a banded solve: the factor U by rows and by columns (bridge_t), and x
+ * (b on entry, x on return). */
 typedef struct {
-    const double *band;
+    const double *rows, *cols;
     int kd, n;
     double *x;
 } banded_t;
 
-/* row j of the forward sweep U^T y = b */
+/* row j of the forward sweep U^T y = b: x[j] has had the terms of every row above taken off
+ * (in increasing row order, as a sum along the row would take them), so it is y[j] once
+ * scaled by 1 / U[j][j]; its own terms then go to the kd rows below. The chain from row to
+ * row is two products and a difference, not the kd products of a sum along the row and a
+ * division. */
 static inline void forward_row(const banded_t *s, int j)
 {
-    const double *band = s->band;
-    int kd = s->kd, n = s->n, i0 = j - kd > 0 ? j - kd : 0;
-    double *x = s->x, sum = x[j];
-    for (int i = i0; i < j; i++) sum -= band[(kd + i - j) * n + j] * x[i];
-    x[j] = sum / band[kd * n + j];
+    int kd = s->kd, last = j + kd < s->n - 1 ? j + kd : s->n - 1;
+    const double *u = s->rows + (long)j * (kd + 1); /* u[k] = U[j][j + k], but u[0] 1/U[j][j] */
+    double *x = s->x, xj = x[j] * u[0];
+    x[j] = xj;
+    for (int i = j + 1; i <= last; i++) x[i] -= u[i - j] * xj;
 }
 
-/* row i of the back sweep U x = y */
+/* row i of the back sweep U x = y, from the last row up: likewise, its terms go to the kd rows
+ * above (each row's terms are taken off from the farthest column in) */
 static inline void back_row(const banded_t *s, int i)
 {
-    const double *band = s->band;
-    int kd = s->kd, n = s->n, j1 = i + kd < n - 1 ? i + kd : n - 1;
-    double *x = s->x, sum = x[i];
-    for (int j = i + 1; j <= j1; j++) sum -= band[(kd + i - j) * n + j] * x[j];
-    x[i] = sum / band[kd * n + i];
+    int kd = s->kd, first = i - kd > 0 ? i - kd : 0;
+    const double *u = s->cols + (long)i * (kd + 1); /* u[kd - k] = U[i - k][i], u[kd] 1/U */
+    double *x = s->x, xi = x[i] * u[kd];
+    x[i] = xi;
+    for (int r = first; r < i; r++) x[r] -= u[kd - (i - r)] * xi;
 }
 
 /* The ``count`` systems solved side by side, row by row: each row of a sweep waits on the
@@ -333,8 +341,9 @@ static void banded_solve(const banded_t *systems, int count)
 
 /* The right-hand side of the static field of gathered loads on one DOF group's free DOFs
  * into x, as a system to solve. */
-static banded_t static_load(const double *band, int kd, int n_free, const long *free, int per,
-                            const double *fj, const nodal_t *g, double *x)
+static banded_t static_load(const double *rows, const double *cols, int kd, int n_free,
+                            const long *free, int per, const double *fj, const nodal_t *g,
+                            double *x)
 {
     for (int i = 0; i < n_free; i++) x[i] = 0.0;
     for (long k = 0; k < g->count; k++)
@@ -342,7 +351,7 @@ static banded_t static_load(const double *band, int kd, int n_free, const long *
             long r = free[per * g->nodes[k] + d];
             if (r >= 0) x[r] += fj[per * k + d];
         }
-    banded_t system = {band, kd, n_free, x};
+    banded_t system = {rows, cols, kd, n_free, x};
     return system;
 }
 
@@ -406,17 +415,20 @@ void bridge_read(const bridge_t *b, int n_points, const double *x, const double 
             banded_t systems[3];
             int count = 0;
             if (!have_v) {
-                systems[count++] = static_load(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3,
+                systems[count++] = static_load(b->band_rows_v, b->band_cols_v, b->kd_v, b->n_free_v,
+                                               b->free_v, 3,
                                                gn->fv, gn, mn->field_v);
                 mn->field_stamp_v = mn->stamp;
             }
             if (!have_vb) {
-                systems[count++] = static_load(b->band_v, b->kd_v, b->n_free_v, b->free_v, 3,
+                systems[count++] = static_load(b->band_rows_v, b->band_cols_v, b->kd_v, b->n_free_v,
+                                               b->free_v, 3,
                                                gb->fv, gb, mb->field_v);
                 mb->field_stamp_v = mb->stamp;
             }
             if (!have_l) {
-                systems[count++] = static_load(b->band_l, b->kd_l, b->n_free_l, b->free_l, 2,
+                systems[count++] = static_load(b->band_rows_l, b->band_cols_l, b->kd_l, b->n_free_l,
+                                               b->free_l, 2,
                                                gn->fl, gn, mn->field_l);
                 mn->field_stamp_l = mn->stamp;
             }

@@ -48,7 +48,8 @@ class _Bridge(ctypes.Structure):
             "node_x", "omega2", "damping", "phi_v", "phi_l", "flex_v", "flex_l")),
         *((name, ctypes.c_int) for name in ("kd_v", "kd_l", "n_free_v", "n_free_l")),
         *((name, _P) for name in (
-            "band_v", "band_l", "free_v", "free_l", "mid_phi_w", "mid_phi_v", "mid_static_w",
+            "band_rows_v", "band_cols_v", "band_rows_l", "band_cols_l", "free_v", "free_l",
+            "mid_phi_w", "mid_phi_v", "mid_static_w",
             "mid_static_v", "support_z",
             "reaction_q", "reaction_qdd", "reaction_load", "propagator", "step_dt",
             "q", "qd", "qdd", "f", "f_prev",
@@ -70,6 +71,20 @@ class _Call(ctypes.Structure):
         ("n_points", ctypes.c_int),
         *((name, _P) for name in ("x", "y", "w", "dwdt", "dwdx", "v")),
     ]
+
+
+def by_rows_and_columns(band: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An upper Cholesky factor U in LAPACK band storage (``band[kd + i - j, j] = U[i, j]``)
+    as two (n, kd + 1) tables: row j holds U[j, j .. j + kd] (zeros past the end), column j
+    U[j - kd .. j, j] (the diagonal last; what lies before row 0 is never read); both with
+    1 / U[j, j] in place of U[j, j], so that a sweep multiplies where it would divide."""
+    kd = band.shape[0] - 1
+    rows = np.zeros((band.shape[1], kd + 1))
+    for k in range(kd + 1):  # U[j, j + k] = band[kd - k, j + k]
+        rows[: band.shape[1] - k, k] = band[kd - k, k:]
+    cols = np.ascontiguousarray(band.T)
+    rows[:, 0] = cols[:, kd] = 1.0 / band[kd]
+    return rows, cols
 
 
 def _address(array: np.ndarray | None) -> int | None:
@@ -105,7 +120,8 @@ class BridgeKernel(compiled.Binding):
             setattr(s, name, own(getattr(ops, name)))
         s.damping = own(model._damping)
         if ops.band_v is not None:
-            s.band_v, s.band_l = own(ops.band_v), own(ops.band_l)
+            s.band_rows_v, s.band_cols_v = (own(a) for a in by_rows_and_columns(ops.band_v))
+            s.band_rows_l, s.band_cols_l = (own(a) for a in by_rows_and_columns(ops.band_l))
             s.free_v, s.free_l = own(ops.free_v, np.int64), own(ops.free_l, np.int64)
             s.kd_v, s.kd_l = ops.band_v.shape[0] - 1, ops.band_l.shape[0] - 1
             s.n_free_v, s.n_free_l = ops.band_v.shape[1], ops.band_l.shape[1]
