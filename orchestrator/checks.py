@@ -136,8 +136,22 @@ def _value_problem(value: Any, vtype: str) -> str | None:
     return None
 
 
+#: the structures found free of algebraic loops: the connections and the components' model
+#: descriptions (which ``FmuDescription`` shares per FMU file), all the check depends on; a
+#: study checks the same structure for every case
+_LOOP_FREE: set[tuple] = set()
+
+
 def _check_algebraic_loops(system: System, descriptions: Mapping[str, Any], where: str) -> None:
     """Raise VbiError naming the first cycle of direct feed-through connections."""
+    structure = (
+        tuple((c.start_element, c.start_connector, c.end_element, c.end_connector)
+              for c in system.connections),
+        tuple((name, desc.model_description) for name, desc in descriptions.items()
+              if name in system.components),
+    )  # fmt: skip
+    if structure in _LOOP_FREE:
+        return
     fed_by: dict[str, list[str]] = {}  # "comp.input" -> the outputs it directly drives
     used = {(c.start_element, c.start_connector) for c in system.connections}
     for name, desc in descriptions.items():
@@ -164,6 +178,9 @@ def _check_algebraic_loops(system: System, descriptions: Mapping[str, Any], wher
             "holds its output over a step, or resolve it by fixed-point iteration, "
             "--iterations N)"
         )
+    if len(_LOOP_FREE) >= 64:
+        _LOOP_FREE.clear()
+    _LOOP_FREE.add(structure)
 
 
 def _declared_dependencies(desc: Any) -> dict[str, list[str]]:

@@ -150,7 +150,9 @@ class BridgeModel:
     ) -> BridgeModel:
         """FE model from parameters (defaults: the 5-span bridge), with keyword overrides."""
         p = replace(params or BridgeParams(), **overrides)
-        mesh, modes, ops = _fe_model(p)
+        p.check()  # before the supports are spelt out below: errors name them as given
+        # the supports spelt out (the default "" too), so that one bridge is built once
+        mesh, modes, ops = _fe_model(replace(p, supports=",".join(p.support_codes())))
         return cls(p, mesh.node_x, modes, mesh, compiled, ops)
 
     @classmethod

@@ -131,6 +131,17 @@ def test_an_algebraic_loop_between_feed_through_outputs(system, tmp_path, capsys
     assert "--iterations" in line, line
 
 
+def test_a_loop_is_found_after_the_same_fmus_ran_loop_free(system, tmp_path, capsys):
+    """The check keeps the structures it found loop-free (a study's cases repeat one): the
+    same FMUs wired into a loop after a loop-free run are refused all the same."""
+    for out in ("free", "free again"):
+        code = main(["run", str(system()), "--stop", "0.01", "--no-progress",
+                     "--out", str(tmp_path / out)])  # fmt: skip
+        assert code == 0, capsys.readouterr().err
+    line = run(capsys, _loop(system, 0.001))
+    assert "algebraic loop" in line and "mass1.F_out -> mass2.x_in" in line, line
+
+
 def test_fixed_point_iteration_resolves_an_algebraic_loop(system, tmp_path, capsys):
     # F1 = 5 (x1 - 0.05 F2) and F2 = 8 (x2 - 0.05 F1) hold at every row: each iteration of a
     # step re-evaluates both feed-through outputs (a contraction by 0.25 * 0.4 per pass)

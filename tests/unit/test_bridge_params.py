@@ -77,6 +77,18 @@ def test_default_supports_fix_the_pier_nearest_the_middle():
     assert BridgeParams(spans=(25.0,)).support_codes() == ["xyzt", "yzt"]
 
 
+def test_the_default_supports_and_their_codes_spelt_out_share_one_fe_model():
+    """A process builds one bridge once: the default supports ("") and the same codes
+    written out (as the shipped SSV does) are the same FE model, each model keeping its
+    parameters as given."""
+    default = BridgeModel.from_params(spans=(30.0, 40.0), f_cut=20.0)
+    spelt = BridgeModel.from_params(spans=(30.0, 40.0), f_cut=20.0, supports=" YZT, xyzt ,yzt")
+    assert default.ops is spelt.ops and default.modes is spelt.modes
+    assert (default.params.supports, spelt.params.supports) == ("", " YZT, xyzt ,yzt")
+    other = BridgeModel.from_params(spans=(30.0, 40.0), f_cut=20.0, supports="xyzt,yzt,yzt")
+    assert other.ops is not default.ops
+
+
 def test_free_lateral_support_changes_the_lateral_response():
     """A support code acts: with no lateral restraint at pier 2 the lateral mode drops."""
     held = BridgeModel.from_params()
