@@ -307,7 +307,7 @@ typedef struct {
 static inline void forward_row(const banded_t *s, int j)
 {
     int kd = s->kd, last = j + kd < s->n - 1 ? j + kd : s->n - 1;
-    const double *u = s->rows + (long)j * (kd + 1); /* u[k] = U[j][j + k], but u[0] 1/U[j][j] */
+    const double *u = s->rows + (long)j * (kd + 1); /* U[j][j + k] at k > 0, 1/U[j][j] at 0 */
     double *x = s->x, xj = x[j] * u[0];
     x[j] = xj;
     for (int i = j + 1; i <= last; i++) x[i] -= u[i - j] * xj;
@@ -318,15 +318,15 @@ static inline void forward_row(const banded_t *s, int j)
 static inline void back_row(const banded_t *s, int i)
 {
     int kd = s->kd, first = i - kd > 0 ? i - kd : 0;
-    const double *u = s->cols + (long)i * (kd + 1); /* u[kd - k] = U[i - k][i], u[kd] 1/U */
+    const double *u = s->cols + (long)i * (kd + 1); /* U[i - k][i] at kd - k, 1/U[i][i] at kd */
     double *x = s->x, xi = x[i] * u[kd];
     x[i] = xi;
     for (int r = first; r < i; r++) x[r] -= u[kd - (i - r)] * xi;
 }
 
 /* The ``count`` systems solved side by side, row by row: each row of a sweep waits on the
- * division of the row before, so independent systems interleaved keep several rows in flight
- * (the arithmetic of each is that of its own solve, in the same order). */
+ * row before, so independent systems interleaved keep several rows in flight (the arithmetic
+ * of each is that of its own solve, in the same order). */
 static void banded_solve(const banded_t *systems, int count)
 {
     int rows = 0;
@@ -415,21 +415,18 @@ void bridge_read(const bridge_t *b, int n_points, const double *x, const double 
             banded_t systems[3];
             int count = 0;
             if (!have_v) {
-                systems[count++] = static_load(b->band_rows_v, b->band_cols_v, b->kd_v, b->n_free_v,
-                                               b->free_v, 3,
-                                               gn->fv, gn, mn->field_v);
+                systems[count++] = static_load(b->band_rows_v, b->band_cols_v, b->kd_v,
+                                               b->n_free_v, b->free_v, 3, gn->fv, gn, mn->field_v);
                 mn->field_stamp_v = mn->stamp;
             }
             if (!have_vb) {
-                systems[count++] = static_load(b->band_rows_v, b->band_cols_v, b->kd_v, b->n_free_v,
-                                               b->free_v, 3,
-                                               gb->fv, gb, mb->field_v);
+                systems[count++] = static_load(b->band_rows_v, b->band_cols_v, b->kd_v,
+                                               b->n_free_v, b->free_v, 3, gb->fv, gb, mb->field_v);
                 mb->field_stamp_v = mb->stamp;
             }
             if (!have_l) {
-                systems[count++] = static_load(b->band_rows_l, b->band_cols_l, b->kd_l, b->n_free_l,
-                                               b->free_l, 2,
-                                               gn->fl, gn, mn->field_l);
+                systems[count++] = static_load(b->band_rows_l, b->band_cols_l, b->kd_l,
+                                               b->n_free_l, b->free_l, 2, gn->fl, gn, mn->field_l);
                 mn->field_stamp_l = mn->stamp;
             }
             banded_solve(systems, count);
