@@ -10,8 +10,11 @@ in another, in value-reference order: the cheapest layout a VbiSlave has; the py
 of its binary, as in ours) whose step does nothing, called in a tight loop on prepared ctypes
 arrays — set the same input batches, doStep, get the same output and recording batches,
 through the FMU's raw C functions. The ratio is what our physics and our master add to what
-FMI itself costs. Our master makes the calls of a step from C (orchestrator/step_kernel.c),
-the floor from Python: ``master`` (our master on the twins) is below the floor by the Python
+FMI itself costs. Two floors: the twin's gets and sets through pythonfmu's Python lists (a
+plain pythonfmu FMU; ``VBI_DIRECT_IO=0``), and moved by the pyshim in C (the direct get/set
+of fmus/common/direct_io.py, as ours are): against the second, what is left is our step.
+Our master makes the calls of a step from C (orchestrator/step_kernel.c), the floor from
+Python: ``master`` (our master on the twins) is below the floor by the Python
 calls it does not make, and ours against it is what the FMU itself adds.
 
 The two are measured alternately in one process, ``--repeats`` times (each time ``--steps``
@@ -42,6 +45,7 @@ import argparse
 import copy
 import hashlib
 import json
+import os
 import re
 import shutil
 import sys
@@ -59,6 +63,7 @@ sys.path.insert(0, str(REPO))
 from results_file import publish  # noqa: E402
 
 import orchestrator.master as master_module  # noqa: E402
+from fmus.common import direct_io  # noqa: E402
 from orchestrator.build import add_c_host_shim  # noqa: E402
 from orchestrator.fmu import Batch, FmuDescription, FmuInstance  # noqa: E402
 from orchestrator.master import CoSimulation, MasterOptions, _Block  # noqa: E402
@@ -193,10 +198,22 @@ class {name}(VbiSlave):
 
 
 class Floor:
-    """A twin instance and its prepared raw calls: (set|get, batch) + one doStep per step."""
+    """A twin instance and its prepared raw calls: (set|get, batch) + one doStep per step.
 
-    def __init__(self, real: Path, batches: list[tuple[str, Batch]]) -> None:
-        self.twin = FmuInstance("twin", FmuDescription(twin_fmu(real)))  # our logger, as in a run
+    ``direct``: the twin's array variables moved by the pyshim in C (as ours are); False:
+    every get and set goes to Python through pythonfmu's lists (``VBI_DIRECT_IO=0``), the
+    floor of a plain pythonfmu FMU."""
+
+    def __init__(self, real: Path, batches: list[tuple[str, Batch]], direct: bool) -> None:
+        before = os.environ.get(direct_io.ENVIRONMENT)
+        os.environ[direct_io.ENVIRONMENT] = "1" if direct else "0"
+        try:  # read when the twin is instantiated; our logger, as in a run
+            self.twin = FmuInstance("twin", FmuDescription(twin_fmu(real)))
+        finally:
+            if before is None:
+                del os.environ[direct_io.ENVIRONMENT]
+            else:
+                os.environ[direct_io.ENVIRONMENT] = before
         self.twin.setup(0.0, None)
         self.twin.exit_initialization()
         raw, self.component = self.twin._raw, self.twin._component
@@ -394,14 +411,16 @@ def systems() -> list[tuple[str, Any, float, list[str]]]:
 
 def measure(label: str, builder: Any, start: float, record: list[str], args: Any,
             clock: float) -> tuple[list[tuple[str, float, float, float]], float]:  # fmt: skip
-    """[(instance, ours, master on its twin, floor)] and the master's own cost beside the
-    instances, s per step, each the least of the repeats."""
+    """[(instance, ours, master on its twin, floor with lists, floor direct)] and the master's
+    own cost beside the instances, s per step, each the least of the repeats."""
     ours = Ours(builder, start, record)
     sent = ours.sets_per_step()
     empty = Ours(builder, start, record, sent=sent)
     calls = ours.calls(sent)
-    floors = {n: Floor(ours.sources[n], calls[n]) for n in ours.sim.order}
-    best = {key: {n: float("inf") for n in floors} for key in ("ours", "master", "floor")}
+    floors = {n: Floor(ours.sources[n], calls[n], direct=False) for n in ours.sim.order}
+    directs = {n: Floor(ours.sources[n], calls[n], direct=True) for n in ours.sim.order}
+    keys = ("ours", "master", "floor", "direct")
+    best = {key: {n: float("inf") for n in floors} for key in keys}
     best_master = float("inf")
     try:
         for _ in range(args.repeats):
@@ -414,12 +433,15 @@ def measure(label: str, builder: Any, start: float, record: list[str], args: Any
                 best["floor"][name] = min(
                     best["floor"][name], floor.per_step(args.floor_steps, ours.step_size)
                 )
+                best["direct"][name] = min(
+                    best["direct"][name], directs[name].per_step(args.floor_steps, ours.step_size)
+                )
     finally:
-        for floor in floors.values():
+        for floor in [*floors.values(), *directs.values()]:
             floor.close()
         ours.close()
         empty.close()
-    rows = [(n, best["ours"][n], best["master"][n], best["floor"][n]) for n in floors]
+    rows = [(n, *(best[key][n] for key in keys)) for n in floors]
     return rows, best_master
 
 
@@ -496,32 +518,39 @@ def main() -> None:
     lines = [
         "FMU steps through our master beside the FMI floor: CPU time per communication step "
         f"(us), least of {args.repeats} alternating repeats; ratio = ours / floor",
-        "master = our master driving the twins (an empty step behind the same calls): what the "
-        "master's per-call code adds to the floor; its ratio = master / floor",
+        "floor lists = the twin's gets and sets through pythonfmu's Python lists (a plain "
+        "pythonfmu FMU: VBI_DIRECT_IO=0); floor direct = moved by the pyshim in C, as ours are",
+        "master = our master driving the twins (an empty step behind the same calls, direct): "
+        "what the master's per-call code adds to the floor; its ratio = master / floor direct",
         f"command: .venv/bin/python benchmarks/bench_floor.py --steps {args.steps} "
         f"--floor-steps {args.floor_steps} --repeats {args.repeats}"
         + (f" --only {args.only!r}" if args.only else ""),
         "",
-        f"{'system':<78} {'instance':<14} {'ours':>8} {'floor':>8} {'ratio':>6} "
-        f"{'master':>8} {'ratio':>6}",
+        f"{'':<78} {'':<14} {'':>8} {'floor':>8} {'':>6} {'floor':>8}",
+        f"{'system':<78} {'instance':<14} {'ours':>8} {'lists':>8} {'ratio':>6} {'direct':>8} "
+        f"{'ratio':>6} {'master':>8} {'ratio':>6}",
     ]
     results = []
     for label, builder, start, record in systems():
         if args.only and args.only not in label:
             continue
         rows, master = measure(label, builder, start, record, args, clock)
-        for k, (name, ours, twin, floor) in enumerate(rows):
+        for k, (name, ours, twin, floor, direct) in enumerate(rows):
             results.append({"system": label, "instance": name, "ours_s": ours,
-                            "master_on_twin_s": twin, "floor_s": floor})  # fmt: skip
+                            "master_on_twin_s": twin, "floor_s": floor,
+                            "floor_direct_s": direct})  # fmt: skip
             lines.append(
                 f"{label if k == 0 else '':<78} {name:<14} {ours * 1e6:8.1f} {floor * 1e6:8.1f} "
-                f"{ours / floor:6.2f} {twin * 1e6:8.1f} {twin / floor:6.2f}"
+                f"{ours / floor:6.2f} {direct * 1e6:8.1f} {ours / direct:6.2f} "
+                f"{twin * 1e6:8.1f} {twin / direct:6.2f}"
             )
         lines.append(f"{'':<78} {'(master)':<14} {master * 1e6:8.1f}")
         print("\n".join(lines[-len(rows) - 1 :]), flush=True)
-    worst = max(results, key=lambda r: r["ours_s"] / r["floor_s"])
-    lines += ["", f"largest ratio: {worst['ours_s'] / worst['floor_s']:.2f} "
-              f"({worst['instance']} in {worst['system']})"]  # fmt: skip
+    lines.append("")
+    for floor, what in (("floor_s", "lists"), ("floor_direct_s", "direct")):
+        worst = max(results, key=lambda r: r["ours_s"] / r[floor])
+        lines += [f"largest ratio to the floor {what}: {worst['ours_s'] / worst[floor]:.2f} "
+                  f"({worst['instance']} in {worst['system']})"]  # fmt: skip
     lines += ["", "what the master's Python step adds to each call (FmuInstance's get, set and "
               "doStep; the step where the compiled one cannot run), on the Bridge twin (4 "
               "slots): CPU us per call", "",

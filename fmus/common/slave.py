@@ -52,6 +52,8 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from fmus.common import direct_io
+
 # SI base-unit exponents (kg, m, s, rad) of every unit our FMUs declare; "factor" converts a
 # value in the unit to SI (FMI BaseUnit semantics: value_SI = factor * value).
 UNITS: dict[str, dict[str, int]] = {
@@ -117,7 +119,16 @@ class _LazyOutputs:
 
     def __init__(self, compute: Any) -> None:
         self.compute = compute
-        self.epoch = -1  # the slave's epoch they were computed in
+        # the slave's epoch they were computed in, where the pyshim's direct get reads it
+        self.cell = np.full(1, -1, dtype=np.int64)
+
+    @property
+    def epoch(self) -> int:
+        return self.cell.item(0)
+
+    @epoch.setter
+    def epoch(self, epoch: int) -> None:
+        self.cell[0] = epoch
 
 
 class _Plan:
@@ -185,10 +196,29 @@ class VbiSlave(Fmi2Slave):
         # the plans of the tuples an in-process host passes every step, by the tuple's
         # identity: hashing a tuple of a few hundred references costs microseconds
         self._plans_by_id: dict[int, tuple[tuple[int, ...], _Plan]] = {}
-        self._inputs_dirty = True
-        self._epoch = 0  # counts steps and input changes (when lazy outputs must be redone)
+        self._lazy_groups: list[_LazyOutputs] = []
+        # inputs changed since the outputs were updated; the epoch, which counts steps and
+        # input changes (when lazy outputs must be redone): in one array, for the pyshim
+        self._flags = np.array([1, 0], dtype=np.int64)
         self._name_to_vr: dict[str, int] = {}
         self._error: str | None = None  # set once the FMU has failed; later steps fail too
+        self._direct = direct_io.attach(self)
+
+    @property
+    def _inputs_dirty(self) -> bool:
+        return self._flags.item(0) != 0
+
+    @_inputs_dirty.setter
+    def _inputs_dirty(self, dirty: bool) -> None:
+        self._flags[0] = dirty
+
+    @property
+    def _epoch(self) -> int:
+        return self._flags.item(1)
+
+    @_epoch.setter
+    def _epoch(self, epoch: int) -> None:
+        self._flags[1] = epoch
 
     # ----------------------------------------------------------------- declaration helpers
     def _register(
@@ -379,6 +409,7 @@ class VbiSlave(Fmi2Slave):
         """Compute the output arrays ``arrays`` (from ``add_output_array``) only when a master
         reads one of them, by ``compute()``, once after each step or change of inputs."""
         group = _LazyOutputs(compute)
+        self._lazy_groups.append(group)
         for field in self._fields.values():
             if any(field.values is a for a in arrays):
                 field.lazy = group
@@ -408,6 +439,8 @@ class VbiSlave(Fmi2Slave):
         self._guard(self.initialize)
         self._inputs_dirty = True
         self._epoch += 1
+        if self._direct is not None:
+            self._direct.enable()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._error is None:
@@ -496,14 +529,20 @@ class VbiSlave(Fmi2Slave):
                 merged.append([flat, offset + start, offset + stop, pos, pos_end])
         return [tuple(r[:4]) for r in merged]
 
-    def _get(self, vrs: list[int], kind: type) -> list:
+    def _ready(self, groups: tuple[_LazyOutputs, ...] | list[_LazyOutputs]) -> None:
+        """Bring the outputs up to date before a read: the feed-through once inputs changed,
+        each lazy group of ``groups`` once per step or change of inputs."""
         if self._inputs_dirty:
             self._refresh()
-        plan = self._plans.get(tuple(vrs)) or self._plan(tuple(vrs))
-        for group in plan.lazy:
-            if group.epoch != self._epoch:
-                group.epoch = self._epoch
+        epoch = self._epoch
+        for group in groups:
+            if group.epoch != epoch:
+                group.epoch = epoch
                 self._guard(group.compute)
+
+    def _get(self, vrs: list[int], kind: type) -> list:
+        plan = self._plans.get(tuple(vrs)) or self._plan(tuple(vrs))
+        self._ready(plan.lazy)
         if plan.single is not None:
             values, start, stop = plan.single
             return values[start:stop].tolist()
@@ -542,13 +581,8 @@ class VbiSlave(Fmi2Slave):
     def get_into(self, vrs: tuple[int, ...], out: np.ndarray) -> None:
         """Read the variables ``vrs`` into the numpy array ``out``: ``get_real`` and friends
         for a host in this process (the in-process engine of orchestrator.fmu), no lists."""
-        if self._inputs_dirty:
-            self._refresh()
         plan = self._plan_of(vrs)
-        for group in plan.lazy:
-            if group.epoch != self._epoch:
-                group.epoch = self._epoch
-                self._guard(group.compute)
+        self._ready(plan.lazy)
         for values, start, stop, pos in plan.runs:
             out[pos : pos + stop - start] = values[start:stop]
         for pos, var in plan.scalars:
@@ -564,6 +598,26 @@ class VbiSlave(Fmi2Slave):
         self._inputs_dirty = True
         self._epoch += 1
         self.inputs_set()
+
+    # the pyshim's hooks (fmus/common/direct_io.py): called from C, so they return a status
+    def _direct_ready(self) -> int:
+        """Before a direct read: the feed-through and every stale lazy group. 0: done."""
+        try:
+            self._ready(self._lazy_groups)
+        except BaseException:  # noqa: BLE001 - nothing may cross into the shim's C code
+            return 1
+        return 0
+
+    def _direct_inputs_set(self) -> int:
+        """After a direct write: ``inputs_set``, with the hooks' error handling. 0: done."""
+        self._guard(self.inputs_set)
+        return 0
+
+    def _has_feedthrough(self) -> bool:
+        return type(self).update_outputs is not VbiSlave.update_outputs
+
+    def _has_inputs_set(self) -> bool:
+        return type(self).inputs_set is not VbiSlave.inputs_set
 
     def get_real(self, vrs: list[int]) -> list[float]:
         return self._get(vrs, Real)

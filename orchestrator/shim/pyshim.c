@@ -11,6 +11,13 @@
  * against it too; then it loads pythonfmu's binary and forwards each FMI 2.0 function to it. If
  * either load fails, fmi2Instantiate says why through the host's logger and returns NULL.
  *
+ * Direct get/set: while it is instantiated through the shim, a VbiSlave hands over a table of
+ * where each of its array variables lives (fmus/common/direct_io.py). fmi2Get/Set of Reals,
+ * Integers and Booleans that all lie in that table are then moved here, in C, instead of as
+ * Python lists through pythonfmu; the slave's flags (inputs changed, step count) and its
+ * feed-through and lazy-output hooks are kept as its Python batch get/set keeps them. Any
+ * other call, or a list naming one variable outside the table, goes to pythonfmu as before.
+ *
  * libpython is searched as: $VBI_LIBPYTHON (a path), then VBI_PY_SONAME through the dynamic
  * loader's path (LD_LIBRARY_PATH, ld.so.cache), then VBI_PY_LIBDIR/VBI_PY_SONAME of the Python
  * that built the FMU. VBI_PY_SONAME, VBI_PY_LIBDIR, VBI_PY_HOME and VBI_PY_PATH are given with
@@ -20,6 +27,7 @@
 #include <dlfcn.h>
 #include <elf.h>
 #include <fcntl.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -163,13 +171,117 @@ static void *target(const char *name) {
     return real ? dlsym(real, name) : NULL;
 }
 
-/* Each FMI function: look pythonfmu's up once, call it; an error status if it is missing. */
+/* What the host holds: pythonfmu's instance and the slave's direct get/set table. */
+typedef struct {
+    fmi2Component real;   /* pythonfmu's instance */
+    const int64_t *table; /* the slave's table (fmus/common/direct_io.py), or NULL */
+} instance;
+
+/* The layout of the table, as fmus/common/direct_io.py writes it: int64 entries, the arrays
+ * and hooks given by address. kind[vr] says what lies at address[vr]; lazy[vr] points at the
+ * step count its lazy-output group was computed at (NULL: not lazy). */
+enum {
+    T_ENABLED,    /* 0 until the slave is initialised: every call goes to pythonfmu */
+    T_COUNT,      /* number of value references in the arrays below */
+    T_ADDRESS,    /* void *address[count] */
+    T_KIND,       /* int8_t kind[count] */
+    T_LAZY,       /* int64_t *lazy[count] */
+    T_FLAGS,      /* int64_t flags[2]: inputs changed since the outputs were updated, steps */
+    T_READY,      /* int ready(void): update the feed-through and stale lazy outputs */
+    T_FEEDTHROUGH, /* 1: inputs changed means ready must run before a read */
+    T_INPUTS_SET, /* int inputs_set(void), called after each set, or 0 */
+};
+enum { KIND_NONE, KIND_REAL, KIND_INTEGER, KIND_BOOLEAN };
+enum { F_DIRTY, F_EPOCH };
+typedef int hook(void);
+
+/* The instance pythonfmu is creating on this thread: its slave registers into it. */
+static __thread instance *instantiating = NULL;
+
+/* Called by the slave's Python (ctypes) while pythonfmu instantiates it: 1 if taken. */
+__attribute__((visibility("default"))) int vbi_pyshim_register(const int64_t *table) {
+    if (instantiating == NULL) return 0;
+    instantiating->table = table;
+    return 1;
+}
+
+/* The table of c if every one of vr[0..n) lies there with this kind, else NULL. */
+static const int64_t *direct_table(const instance *c, const fmi2ValueReference vr[], size_t n,
+                                   int kind) {
+    const int64_t *t = c->table;
+    const int8_t *kinds;
+    size_t i;
+    if (t == NULL || !t[T_ENABLED]) return NULL;
+    kinds = (const int8_t *)(intptr_t)t[T_KIND];
+    for (i = 0; i < n; i++)
+        if (vr[i] >= (uint64_t)t[T_COUNT] || kinds[vr[i]] != kind) return NULL;
+    return t;
+}
+
+/* Bring the outputs vr[0..n) up to date, as the slave's Python get does: its feed-through
+ * once inputs changed, a lazy group once per step or change of inputs. 0 if it failed. */
+static int direct_ready(const int64_t *t, const fmi2ValueReference vr[], size_t n) {
+    int64_t *flags = (int64_t *)(intptr_t)t[T_FLAGS];
+    int64_t *const *lazy = (int64_t *const *)(intptr_t)t[T_LAZY];
+    int stale = flags[F_DIRTY] && t[T_FEEDTHROUGH];
+    size_t i;
+    for (i = 0; i < n && !stale; i++) stale = lazy[vr[i]] != NULL && *lazy[vr[i]] != flags[F_EPOCH];
+    if (stale) return ((hook *)(intptr_t)t[T_READY])() == 0;
+    flags[F_DIRTY] = 0; /* no feed-through to update: as the slave's Python get does */
+    return 1;
+}
+
+/* After values were written: inputs changed, and the slave's hook if it has one. */
+static fmi2Status direct_inputs_set(const int64_t *t) {
+    int64_t *flags = (int64_t *)(intptr_t)t[T_FLAGS];
+    flags[F_DIRTY] = 1;
+    flags[F_EPOCH] += 1;
+    if (t[T_INPUTS_SET] && ((hook *)(intptr_t)t[T_INPUTS_SET])() != 0) return fmi2Error;
+    return fmi2OK;
+}
+
+/* Each FMI function: look pythonfmu's up once, call it on pythonfmu's instance; an error
+ * status if it is missing. */
 #define FORWARD(name, params, args)                                     \
     fmi2Status name params {                                            \
         static name##TYPE *f = NULL;                                    \
         if (f == NULL) f = (name##TYPE *)target(#name);                 \
         if (f == NULL) return fmi2Error;                                \
+        if (c != NULL) c = ((instance *)c)->real;                       \
         return f args;                                                  \
+    }
+
+/* fmi2Get<Type> and fmi2Set<Type> of the direct kinds: moved here when the table has every
+ * value reference, else forwarded. */
+#define DIRECT_GET(name, type, kind, read)                                                    \
+    fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t n, type v[]) {      \
+        static name##TYPE *f = NULL;                                                          \
+        const int64_t *t = c ? direct_table((instance *)c, vr, n, kind) : NULL;               \
+        if (t != NULL) {                                                                      \
+            void *const *address = (void *const *)(intptr_t)t[T_ADDRESS];                   \
+            size_t i;                                                                         \
+            if (!direct_ready(t, vr, n)) return fmi2Error;                                    \
+            for (i = 0; i < n; i++) v[i] = read;                                              \
+            return fmi2OK;                                                                    \
+        }                                                                                     \
+        if (f == NULL) f = (name##TYPE *)target(#name);                                       \
+        if (f == NULL) return fmi2Error;                                                      \
+        return f(c ? ((instance *)c)->real : c, vr, n, v);                                    \
+    }
+#define DIRECT_SET(name, type, kind, write)                                                   \
+    fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t n, const type v[]) \
+    {                                                                                         \
+        static name##TYPE *f = NULL;                                                          \
+        const int64_t *t = c ? direct_table((instance *)c, vr, n, kind) : NULL;               \
+        if (t != NULL) {                                                                      \
+            void *const *address = (void *const *)(intptr_t)t[T_ADDRESS];                   \
+            size_t i;                                                                         \
+            for (i = 0; i < n; i++) write;                                                    \
+            return direct_inputs_set(t);                                                      \
+        }                                                                                     \
+        if (f == NULL) f = (name##TYPE *)target(#name);                                       \
+        if (f == NULL) return fmi2Error;                                                      \
+        return f(c ? ((instance *)c)->real : c, vr, n, v);                                    \
     }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -201,13 +313,27 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                        *problem ? problem : "vbi pyshim: fmi2Instantiate not found");
         return NULL;
     }
-    return f(name, type, guid, resources, cb, visible, loggingOn);
+    {
+        instance *created = calloc(1, sizeof *created), *outer = instantiating;
+        if (created == NULL) return NULL;
+        instantiating = created; /* the slave registers its table here (vbi_pyshim_register) */
+        created->real = f(name, type, guid, resources, cb, visible, loggingOn);
+        instantiating = outer;
+        if (created->real == NULL) {
+            free(created);
+            return NULL;
+        }
+        return created;
+    }
 }
 
 void fmi2FreeInstance(fmi2Component c) {
     static fmi2FreeInstanceTYPE *f = NULL;
+    if (c == NULL) return;
     if (f == NULL) f = (fmi2FreeInstanceTYPE *)target("fmi2FreeInstance");
-    if (f) f(c);
+    ((instance *)c)->table = NULL;
+    if (f) f(((instance *)c)->real); /* frees the slave, and its table with it */
+    free(c);
 }
 
 FORWARD(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]),
@@ -218,24 +344,31 @@ FORWARD(fmi2SetupExperiment,
 FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (c))
 FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (c))
 FORWARD(fmi2Terminate, (fmi2Component c), (c))
-FORWARD(fmi2Reset, (fmi2Component c), (c))
-FORWARD(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]),
-        (c, vr, n, v))
-FORWARD(fmi2GetInteger,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v))
-FORWARD(fmi2GetBoolean,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v))
+/* pythonfmu's reset makes a new slave: the old table goes with the old one, the new slave
+ * registers its own. */
+fmi2Status fmi2Reset(fmi2Component c) {
+    static fmi2ResetTYPE *f = NULL;
+    instance *outer = instantiating;
+    fmi2Status status;
+    if (f == NULL) f = (fmi2ResetTYPE *)target("fmi2Reset");
+    if (f == NULL || c == NULL) return fmi2Error;
+    ((instance *)c)->table = NULL;
+    instantiating = (instance *)c;
+    status = f(((instance *)c)->real);
+    instantiating = outer;
+    return status;
+}
+DIRECT_GET(fmi2GetReal, fmi2Real, KIND_REAL, *(const double *)address[vr[i]])
+DIRECT_GET(fmi2GetInteger, fmi2Integer, KIND_INTEGER,
+           (fmi2Integer) * (const int64_t *)address[vr[i]])
+DIRECT_GET(fmi2GetBoolean, fmi2Boolean, KIND_BOOLEAN,
+           *(const unsigned char *)address[vr[i]] != 0)
 FORWARD(fmi2GetString,
         (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v))
-FORWARD(fmi2SetReal,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]),
-        (c, vr, n, v))
-FORWARD(fmi2SetInteger,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]),
-        (c, vr, n, v))
-FORWARD(fmi2SetBoolean,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]),
-        (c, vr, n, v))
+DIRECT_SET(fmi2SetReal, fmi2Real, KIND_REAL, *(double *)address[vr[i]] = v[i])
+DIRECT_SET(fmi2SetInteger, fmi2Integer, KIND_INTEGER, *(int64_t *)address[vr[i]] = v[i])
+DIRECT_SET(fmi2SetBoolean, fmi2Boolean, KIND_BOOLEAN,
+           *(unsigned char *)address[vr[i]] = v[i] != 0)
 FORWARD(fmi2SetString,
         (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]),
         (c, vr, n, v))
