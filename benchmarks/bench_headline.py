@@ -19,7 +19,7 @@ time of the steps (instantiation apart, reported beside). Side by side in one pr
    study's path) and on the edwl path (one-way equivalent dynamic wheel loads: no feedback);
 4. one study case (``orchestrator.studies.cases.run_case``: year 20, alpha = 5 %, rho = 0.15,
    replicate 0 of the study's seed; 40 s of traffic on the fleet path; target <= 2 s wall on
-   one worker) on the study's default engine (in-process) and through the FMI calls: the first
+   one worker) through the FMI calls (the study's default engine) and in-process: the first
    call of the process (it may build the case's FMU variants; once) and again (a worker's later
    cases; the least of the repeats).
 
@@ -298,7 +298,7 @@ def main() -> None:
     show("")
     show(f"{'study case (run_case, 40 s of traffic)':<58} {'CPU s':>7} {'wall s':>7} "
          f"{'target':>7} {'met':>4}")  # fmt: skip
-    engines = ("in-process", "fmi")
+    engines = ("fmi", "in-process")
     times: dict[tuple[str, str], list[Timed]] = {}
     for k in range(1 + args.repeats):  # the first call of each engine once, then the repeats
         for engine in engines:

@@ -16,9 +16,10 @@ The table (int64 entries; the layout is the shim's ``T_*`` enum): enabled, count
 addresses of: each value reference's value (0 for a variable not in an array: a parameter,
 a string, a scalar kept as an attribute), its kind (Real, Integer or Boolean storage), its lazy
 group's step count (0 if not lazy), the slave's flags (inputs changed, step count: the
-``_inputs_dirty`` and ``_epoch`` of VbiSlave live there), the ``ready`` hook (feed-through and
-lazy outputs brought up to date) and the ``inputs_set`` hook. The shim moves a call only when
-every value reference in it is in the table with the call's kind; otherwise pythonfmu does.
+``_flags`` of VbiSlave, a list until then, become views of this array), the ``ready`` hook
+(feed-through and lazy outputs brought up to date) and the ``inputs_set`` hook. The shim
+moves a call only when every value reference in it is in the table with the call's kind;
+otherwise pythonfmu does.
 
 ``VBI_DIRECT_IO=0`` in the environment leaves every call to pythonfmu (a comparison, or a
 host where the table must not be used).
@@ -72,8 +73,17 @@ class DirectIo:
         self._keep: list[Any] = []  # the arrays and hooks the table points into
 
     def enable(self) -> None:
-        """Fill the table from the slave's declared variables and switch it on."""
+        """Fill the table from the slave's declared variables and switch it on.
+
+        The slave's flags and its lazy groups' epochs move from Python lists into arrays the
+        shim reads and writes too (the slave goes on indexing views of them)."""
         slave = self.slave
+        flags = np.array(slave._flags, dtype=np.int64)
+        slave._flags = memoryview(flags)
+        cells = []
+        for group in slave._lazy_groups:
+            cells.append(np.array(group.cell, dtype=np.int64))
+            group.cell = memoryview(cells[-1])
         count = max(slave.vars, default=-1) + 1
         address = np.zeros(count, dtype=np.int64)
         kind = np.zeros(count, dtype=np.int8)
@@ -86,14 +96,14 @@ class DirectIo:
             address[vr] = values.ctypes.data + index * values.strides[0]
             kind[vr] = code
             if field.lazy is not None:
-                lazy[vr] = field.lazy.cell.ctypes.data
+                lazy[vr] = np.frombuffer(field.lazy.cell, dtype=np.int64).ctypes.data
         ready = _HOOK(slave._direct_ready)
         inputs_set = _HOOK(slave._direct_inputs_set) if slave._has_inputs_set() else None
-        self._keep = [address, kind, lazy, ready, inputs_set]
+        self._keep = [address, kind, lazy, ready, inputs_set, flags, cells]
         t = self.table
         t[COUNT] = count
         t[ADDRESS], t[KIND], t[LAZY] = address.ctypes.data, kind.ctypes.data, lazy.ctypes.data
-        t[FLAGS] = slave._flags.ctypes.data
+        t[FLAGS] = flags.ctypes.data
         t[READY] = ctypes.cast(ready, ctypes.c_void_p).value
         t[FEEDTHROUGH] = int(slave._has_feedthrough())
         t[INPUTS_SET] = 0 if inputs_set is None else ctypes.cast(inputs_set, ctypes.c_void_p).value

@@ -99,6 +99,7 @@ _CAUSALITY = {
 _TYPES = {float: Real, int: Integer, bool: Boolean, str: String}
 #: numpy dtype of a batch get of each FMI type (``VbiSlave._get``)
 _DTYPES = {Real: float, Integer: np.int64, Boolean: bool}
+_DIRTY, _EPOCH = 0, 1  # the entries of VbiSlave._flags
 
 
 class _FmuFailure(Exception):
@@ -119,16 +120,9 @@ class _LazyOutputs:
 
     def __init__(self, compute: Any) -> None:
         self.compute = compute
-        # the slave's epoch they were computed in, where the pyshim's direct get reads it
-        self.cell = np.full(1, -1, dtype=np.int64)
-
-    @property
-    def epoch(self) -> int:
-        return self.cell.item(0)
-
-    @epoch.setter
-    def epoch(self, epoch: int) -> None:
-        self.cell[0] = epoch
+        # [the slave's epoch they were computed in]: a list, or a view of the array the
+        # pyshim's direct get reads (fmus/common/direct_io.py)
+        self.cell: Any = [-1]
 
 
 class _Plan:
@@ -197,28 +191,13 @@ class VbiSlave(Fmi2Slave):
         # identity: hashing a tuple of a few hundred references costs microseconds
         self._plans_by_id: dict[int, tuple[tuple[int, ...], _Plan]] = {}
         self._lazy_groups: list[_LazyOutputs] = []
-        # inputs changed since the outputs were updated; the epoch, which counts steps and
-        # input changes (when lazy outputs must be redone): in one array, for the pyshim
-        self._flags = np.array([1, 0], dtype=np.int64)
+        # [inputs changed since the outputs were updated, the epoch (counts steps and input
+        # changes: when lazy outputs must be redone)]: a list, or a view of the array the
+        # pyshim's direct get/set reads and writes (fmus/common/direct_io.py)
+        self._flags: Any = [1, 0]
         self._name_to_vr: dict[str, int] = {}
         self._error: str | None = None  # set once the FMU has failed; later steps fail too
         self._direct = direct_io.attach(self)
-
-    @property
-    def _inputs_dirty(self) -> bool:
-        return self._flags.item(0) != 0
-
-    @_inputs_dirty.setter
-    def _inputs_dirty(self, dirty: bool) -> None:
-        self._flags[0] = dirty
-
-    @property
-    def _epoch(self) -> int:
-        return self._flags.item(1)
-
-    @_epoch.setter
-    def _epoch(self, epoch: int) -> None:
-        self._flags[1] = epoch
 
     # ----------------------------------------------------------------- declaration helpers
     def _register(
@@ -308,7 +287,7 @@ class VbiSlave(Fmi2Slave):
 
         def setter(v: Any) -> None:
             setattr(self, attr, type_(v))
-            self._inputs_dirty = True
+            self._flags[_DIRTY] = 1
 
         self._register(
             name,
@@ -377,7 +356,7 @@ class VbiSlave(Fmi2Slave):
 
             def setter(v: Any, i: int = i) -> None:
                 values[i] = v
-                self._inputs_dirty = True
+                self._flags[_DIRTY] = 1
 
             self._register(
                 name,
@@ -437,8 +416,8 @@ class VbiSlave(Fmi2Slave):
     # every later doStep fails with the same message (any other master stops there).
     def exit_initialization_mode(self) -> None:
         self._guard(self.initialize)
-        self._inputs_dirty = True
-        self._epoch += 1
+        self._flags[_DIRTY] = 1
+        self._flags[_EPOCH] += 1
         if self._direct is not None:
             self._direct.enable()
 
@@ -450,8 +429,8 @@ class VbiSlave(Fmi2Slave):
                 self._failed(exc, current_time)
         else:
             self.log(self._error, Fmi2Status.error, "logStatusError")
-        self._inputs_dirty = True
-        self._epoch += 1
+        self._flags[_DIRTY] = 1
+        self._flags[_EPOCH] += 1
         return self._error is None
 
     def fail(self, message: str) -> None:
@@ -472,8 +451,8 @@ class VbiSlave(Fmi2Slave):
         self.log(self._error, Fmi2Status.error, "logStatusError")
 
     def _refresh(self) -> None:
-        if self._inputs_dirty and self._error is None:
-            self._inputs_dirty = False
+        if self._flags[_DIRTY] and self._error is None:
+            self._flags[_DIRTY] = 0
             try:  # _guard, inline: this runs before every read after a step or a set
                 self.update_outputs()
             except Exception as exc:  # noqa: BLE001 - nothing may cross into pythonfmu's C code
@@ -532,17 +511,18 @@ class VbiSlave(Fmi2Slave):
     def _ready(self, groups: tuple[_LazyOutputs, ...] | list[_LazyOutputs]) -> None:
         """Bring the outputs up to date before a read: the feed-through once inputs changed,
         each lazy group of ``groups`` once per step or change of inputs."""
-        if self._inputs_dirty:
+        if self._flags[_DIRTY]:
             self._refresh()
-        epoch = self._epoch
+        epoch = self._flags[_EPOCH]
         for group in groups:
-            if group.epoch != epoch:
-                group.epoch = epoch
+            if group.cell[0] != epoch:
+                group.cell[0] = epoch
                 self._guard(group.compute)
 
     def _get(self, vrs: list[int], kind: type) -> list:
         plan = self._plans.get(tuple(vrs)) or self._plan(tuple(vrs))
-        self._ready(plan.lazy)
+        if self._flags[_DIRTY] or plan.lazy:  # inline: the call costs, every read
+            self._ready(plan.lazy)
         if plan.single is not None:
             values, start, stop = plan.single
             return values[start:stop].tolist()
@@ -574,15 +554,16 @@ class VbiSlave(Fmi2Slave):
                     array[start:stop] = vals[pos : pos + stop - start]
             for pos, var in plan.scalars:
                 var.setter(values[pos])
-        self._inputs_dirty = True
-        self._epoch += 1
+        self._flags[_DIRTY] = 1
+        self._flags[_EPOCH] += 1
         self.inputs_set()
 
     def get_into(self, vrs: tuple[int, ...], out: np.ndarray) -> None:
         """Read the variables ``vrs`` into the numpy array ``out``: ``get_real`` and friends
         for a host in this process (the in-process engine of orchestrator.fmu), no lists."""
         plan = self._plan_of(vrs)
-        self._ready(plan.lazy)
+        if self._flags[_DIRTY] or plan.lazy:  # inline: the call costs, every read
+            self._ready(plan.lazy)
         for values, start, stop, pos in plan.runs:
             out[pos : pos + stop - start] = values[start:stop]
         for pos, var in plan.scalars:
@@ -595,8 +576,8 @@ class VbiSlave(Fmi2Slave):
             array[start:stop] = values[pos : pos + stop - start]
         for pos, var in plan.scalars:
             var.setter(values[pos].item())
-        self._inputs_dirty = True
-        self._epoch += 1
+        self._flags[_DIRTY] = 1
+        self._flags[_EPOCH] += 1
         self.inputs_set()
 
     # the pyshim's hooks (fmus/common/direct_io.py): called from C, so they return a status
@@ -655,8 +636,8 @@ class VbiSlave(Fmi2Slave):
             var = self.vars[vr]
             if var.setter is not None:
                 var.setter(value)
-        self._inputs_dirty = True
-        self._epoch += 1
+        self._flags[_DIRTY] = 1
+        self._flags[_EPOCH] += 1
 
     # ----------------------------------------------------------------- model description
     def to_xml(self, model_options: dict[str, str] | None = None) -> ET.Element:

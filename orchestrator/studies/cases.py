@@ -50,10 +50,12 @@ from orchestrator.studies.systems import traffic_record_patterns, traffic_system
 DURATION = 40.0  # s of traffic per case (after the CA's own warm-up)
 STEP_FLEET = 5e-3  # s: the bridge's step; the vehicles sub-step at 1 ms in the WheelLoads FMU
 STEP_COUPLED = 1e-3  # s: the vehicle–bridge loop of one FMU per vehicle
-#: the master's engine of a case: our FMUs' slaves stepped in process, the same numbers as
-#: through the FMI calls to the bit (tests/system/test_study_real_case.py) in two thirds of
-#: the time (benchmarks/bench_headline.py); ``--option engine=fmi`` runs them through FMI
-ENGINE = "in-process"
+#: the master's engine of a case: the FMUs through the FMI calls, made from the compiled
+#: step, their array values moved by the pyshim in C; ``--option engine=in-process`` steps our
+#: FMUs' slaves in this process instead (Python calls), the same numbers to the bit
+#: (tests/system/test_study_real_case.py) in about 1.25 times the time
+#: (benchmarks/bench_headline.py)
+ENGINE = "fmi"
 HISTORY_POINTS = 400
 PATH_ASSUMPTIONS = {
     "fleet": "fully coupled: every vehicle driven over the road of the year with its own "

@@ -8,9 +8,9 @@ call of the case function in this process (same seeds, so the same numbers, with
 thread per process as scripts/test.sh sets: threaded BLAS sums in another order); year 1's road
 (class A) lifts no wheel while year 20's (the class-E cap) does, and both years are valid and
 fitted (the vehicles drive the road itself: nothing is extrapolated); a stored case computed
-by other code is computed again, and the command says so; the case through the FMI calls
-equals the case on the default in-process engine bit for bit; the coupled path (one FMU per
-vehicle) runs the same grid cell.
+by other code is computed again, and the command says so; the case on the in-process engine
+equals the case through the FMI calls (the default engine) bit for bit; the coupled path (one
+FMU per vehicle) runs the same grid cell.
 """
 
 from __future__ import annotations
@@ -91,20 +91,20 @@ def test_dask_numbers_equal_a_serial_call_of_the_case_function(study, tmp_path):
     assert compared >= 10
 
 
-def test_the_case_through_fmi_equals_the_in_process_engine(study, tmp_path):
+def test_the_case_in_process_equals_the_case_through_fmi(study, tmp_path):
     record = json.loads(next((study / "cases").glob("y20-*.json")).read_text())
     spec = CaseSpec.from_dict(record["case"])
     assert "engine" not in spec.options  # the study ran on the default engine
-    through_fmi = CaseSpec.from_dict({**record["case"],
-                                      "options": {**spec.options, "engine": "fmi"}})  # fmt: skip
-    fmi = run_case(through_fmi, tmp_path)
+    options = {**spec.options, "engine": "in-process"}
+    in_process = CaseSpec.from_dict({**record["case"], "options": options})
+    result = run_case(in_process, tmp_path)
     compared = 0
     for key, value in record["result"].items():
         if key.startswith("span[") and isinstance(value, float):
-            assert fmi[key] == value, key
+            assert result[key] == value, key
             compared += 1
     assert compared >= 10
-    assert fmi["histories"] == record["result"]["histories"]
+    assert result["histories"] == record["result"]["histories"]
 
 
 def test_a_case_stored_by_other_code_is_computed_again(study, tmp_path):
