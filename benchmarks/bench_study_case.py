@@ -58,7 +58,8 @@ def main() -> None:
                 hashes[label] = got.pop("hashes")
                 merge_best(best[label], got)
     lines = [
-        "One study case (run_case: year 20, alpha 5 %, 40 s of traffic, fleet path, in-process)",
+        "One study case (run_case: year 20, alpha 5 %, 40 s of traffic, fleet path, on the "
+        "default engine of each tree)",
         f"before: {full[:12]}; after: the working tree on {head}",
         f"CPU s per case (time.process_time), mean of {args.repeats} replicates after a warm-up "
         f"case, least of {args.rounds} alternating rounds; {os.cpu_count()} cores, shared",
