@@ -7,9 +7,11 @@ the same order, on the same arrays (the batches' values and the master's shared 
 called from C on the function pointers of each FMU's shared library. Where it stops on a
 status, the instance's own error methods raise what the Python step raises.
 
-It runs when every instance is an FMI 2.0 ``FmuInstance`` and no String is exchanged, and the
-kernel compiled (``fmus.common.kernel``: gcc on first use, cached; ``VBI_KERNELS=0`` turns it
-off). Otherwise ``compiled_step`` returns None with the reason and the Python step runs.
+It runs when every instance is an FMI 2.0 ``FmuInstance`` or an ``InProcessInstance`` whose
+values the shim's direct get/set can move (orchestrator/inprocess.py), no String is
+exchanged, and the kernel compiled (``fmus.common.kernel``: gcc on first use, cached;
+``VBI_KERNELS=0`` turns it off). Otherwise ``compiled_step`` returns None with the reason and
+the Python step runs.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 
 from fmus.common import kernel
 from orchestrator.fmu import Batch, FmuInstance
+from orchestrator.inprocess import InProcessInstance
 
 SOURCE = Path(__file__).with_name("step_kernel.c")
 _P, _I64, _I32, _D = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_double
@@ -133,9 +136,14 @@ class CompiledStep:
             instance.get_logged_error(outputs[k][1], at)
 
     def sampler(self, readers: list[tuple[FmuInstance, Batch, int, int]], rows: np.ndarray
-                ) -> Sampler:  # fmt: skip
+                ) -> Sampler | None:  # fmt: skip
         """The recording of ``readers`` (``_Block.readers``: instance, batch, first and end
-        column) into a row of ``rows``, in C; the instances must be those of the program."""
+        column) into a row of ``rows``, in C; the instances must be those of the program.
+        None where C cannot read one of them (an in-process instance's batch outside its
+        table): the recording stays in Python."""
+        for instance, batch, _, _ in readers:
+            if isinstance(instance, InProcessInstance) and instance.compiled_calls([batch]):
+                return None
         return Sampler(self, readers, rows)
 
     def sets(self) -> dict[tuple[str, int], int]:
@@ -161,11 +169,15 @@ def compiled_step(
     can run, else (None, why not)."""
     for sim_node, inputs, *_, outputs in program:
         instance = sim_node.instance
-        if not isinstance(instance, FmuInstance) or not instance.is_fmi2:
-            return None, f"instance '{sim_node.name}' is not an FMI 2.0 instance"
         batches = [b for _, _, b, _ in inputs] + [b for _, b in outputs]
         if any(not isinstance(b, Batch) for b in batches):
             return None, f"instance '{sim_node.name}' exchanges a String"
+        if isinstance(instance, InProcessInstance):
+            why = instance.compiled_calls(batches)
+            if why:
+                return None, why
+        elif not isinstance(instance, FmuInstance) or not instance.is_fmi2:
+            return None, f"instance '{sim_node.name}' is not an FMI 2.0 instance"
     library = kernel.load(SOURCE)
     if not library.available:
         return None, library.reason

@@ -7,10 +7,19 @@ same physics and the same numbers as through FMI, without pythonfmu's C++ layer 
 lists it builds for every get and set. The master drives it exactly as an ``FmuInstance``
 (the same schedule code); ``in_process_capable`` tells which FMUs can run this way — any
 other tool's FMU always goes through FMI.
+
+The master's compiled step (orchestrator/compiled_step.py) drives it from C too: the slave's
+direct get/set table (fmus/common/direct_io.py) is made here, without a pyshim in front of
+pythonfmu, and the C step calls the shim's own fmi2Get/fmi2Set on it (the shim's library,
+``orchestrator.shim.shim_library``: the same code that moves our FMUs' values in any host)
+and the slave's ``do_step`` through a C callback. Where the table does not hold every value
+a batch moves, or the shim cannot be compiled, the Python step runs.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import importlib
 import re
 import sys
@@ -20,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from fmus.common import direct_io
 from orchestrator.errors import VbiError
 from orchestrator.fmu import (
     AnyBatch,
@@ -35,6 +45,20 @@ from orchestrator.fmu import (
 _NEEDED = ("get_into", "set_from", "_get_fmu_state", "_set_fmu_state")
 _CLASS = re.compile(r"^class (\w+)\(", re.MULTILINE)
 _CONVERT = {"Real": float, "Integer": int, "Boolean": _to_bool, "String": str}
+_KIND = {"Real": direct_io.KIND_REAL, "Integer": direct_io.KIND_INTEGER,
+         "Boolean": direct_io.KIND_BOOLEAN}  # fmt: skip
+#: fmi2DoStep's signature, for the slave's do_step called from C
+_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                            ctypes.c_int)  # fmt: skip
+_ERROR = 3  # fmi2Error
+
+
+@functools.cache
+def _shim() -> ctypes.CDLL:
+    """The pyshim's library, compiled for this Python: its fmi2Get/Set move a table's values."""
+    from orchestrator.shim import shim_library
+
+    return ctypes.CDLL(str(shim_library()))
 
 
 def _resources(description: FmuDescription) -> Path:
@@ -78,6 +102,16 @@ class InProcessInstance:
             )
         except Exception as exc:  # the adapter's constructor failed: as an FMI instantiate
             raise VbiError(f"instance '{name}': instantiate failed: {exc}") from exc
+        # for the compiled step: the direct table (enabled by the slave once initialised),
+        # the component the shim's functions take (its instance struct: pythonfmu's instance,
+        # none here, and the table), the slave's error count and do_step as C sees them
+        self._direct = (direct_io.in_this_process(self.slave)
+                        if hasattr(self.slave, "_direct") else None)  # fmt: skip
+        table = 0 if self._direct is None else self._direct.table.ctypes.data
+        self._component = (ctypes.c_void_p * 2)(None, table)
+        self._do_step = _DO_STEP(self._c_do_step)
+        self._hook_error: BaseException | None = None
+        self.errors_logged = getattr(self.slave, "errors_logged", None)
 
     # ------------------------------------------------------------------ messages
     def _drain(self) -> None:
@@ -114,6 +148,55 @@ class InProcessInstance:
     def do_step(self, time: float, step: float) -> None:
         if not self.slave.do_step(time, step):
             raise self._failed("doStep", time)
+
+    # ------------------------------------------------------------------ the compiled step
+    def compiled_calls(self, batches: list[Batch]) -> str:
+        """'' if the compiled step can move ``batches`` and step this instance from C, else
+        why not."""
+        if self._direct is None or self.errors_logged is None:
+            return f"instance '{self.name}': its slave has no direct get/set table"
+        for batch in batches:
+            if not self._direct.covers(list(batch.key), _KIND[batch.type]):
+                return f"instance '{self.name}': a {batch.type} batch lies outside its table"
+        try:
+            _shim()
+        except (VbiError, OSError) as exc:
+            return f"the pyshim's library: {exc}"
+        return ""
+
+    @property
+    def component_address(self) -> int:
+        return ctypes.addressof(self._component)
+
+    def c_function(self, name: str) -> int:
+        """The C function the compiled step calls for the FMI function ``name``."""
+        function = self._do_step if name == "fmi2DoStep" else getattr(_shim(), name)
+        return ctypes.cast(function, ctypes.c_void_p).value
+
+    def _c_do_step(self, component: int, time: float, step: float, no_set_prior: int) -> int:
+        try:  # nothing may cross into C: an exception is raised by step_failed
+            return 0 if self.slave.do_step(time, step) else _ERROR
+        except BaseException as exc:  # noqa: BLE001
+            self._hook_error = exc
+            return _ERROR
+
+    def step_failed(self, status: int, time: float, step: float) -> None:
+        """Raise what ``do_step`` raises for the failed step the compiled step stopped at."""
+        error, self._hook_error = self._hook_error, None
+        if error is not None:
+            raise error
+        raise self._failed("doStep", time)
+
+    def get_failed(self, batch: Batch, status: int, time: float | None) -> None:
+        raise self._failed("get " + batch.type, time)
+
+    def get_logged_error(self, batch: Batch, time: float | None) -> None:
+        """A get after which the slave logged an error."""
+        raise self._failed("get " + batch.type, time)
+
+    def set_failed(self, batch: Batch, status: int, time: float | None) -> None:
+        batch.forget_sent()
+        raise self._failed("set " + batch.type, time)
 
     def terminate_and_free(self) -> None:
         if self.slave is not None:

@@ -70,6 +70,7 @@ class DirectIo:
     def __init__(self, slave: Any) -> None:
         self.slave = slave
         self.table = np.zeros(INPUTS_SET + 1, dtype=np.int64)
+        self.kind = np.zeros(0, dtype=np.int8)  # each value reference's kind, once enabled
         self._keep: list[Any] = []  # the arrays and hooks the table points into
 
     def enable(self) -> None:
@@ -99,7 +100,8 @@ class DirectIo:
                 lazy[vr] = np.frombuffer(field.lazy.cell, dtype=np.int64).ctypes.data
         ready = _HOOK(slave._direct_ready)
         inputs_set = _HOOK(slave._direct_inputs_set) if slave._has_inputs_set() else None
-        self._keep = [address, kind, lazy, ready, inputs_set, flags, cells]
+        self.kind = kind
+        self._keep = [address, lazy, ready, inputs_set, flags, cells]
         t = self.table
         t[COUNT] = count
         t[ADDRESS], t[KIND], t[LAZY] = address.ctypes.data, kind.ctypes.data, lazy.ctypes.data
@@ -108,6 +110,20 @@ class DirectIo:
         t[FEEDTHROUGH] = int(slave._has_feedthrough())
         t[INPUTS_SET] = 0 if inputs_set is None else ctypes.cast(inputs_set, ctypes.c_void_p).value
         t[ENABLED] = 1
+
+    def covers(self, vrs: list[int], kind: int) -> bool:
+        """Whether the shim moves a get or set of ``vrs`` of ``kind`` itself (no pythonfmu)."""
+        kinds = self.kind
+        return bool(self.table[ENABLED]) and all(vr < kinds.size and kinds[vr] == kind
+                                                 for vr in vrs)  # fmt: skip
+
+
+def in_this_process(slave: Any) -> DirectIo:
+    """A table for ``slave``, run by a host in this process (orchestrator/inprocess.py) that
+    calls the shim's direct get/set on it from C: enabled, as with the shim, once the slave
+    is initialised."""
+    slave._direct = DirectIo(slave)
+    return slave._direct
 
 
 def attach(slave: Any) -> DirectIo | None:

@@ -197,6 +197,9 @@ class VbiSlave(Fmi2Slave):
         self._flags: Any = [1, 0]
         self._name_to_vr: dict[str, int] = {}
         self._error: str | None = None  # set once the FMU has failed; later steps fail too
+        # ERROR and FATAL messages logged so far: a C host in this process reads it after
+        # each call (orchestrator/compiled_step.py), as it counts an FMU's logger calls
+        self.errors_logged = np.zeros(1, dtype=np.int32)
         self._direct = direct_io.attach(self)
 
     # ----------------------------------------------------------------- declaration helpers
@@ -432,6 +435,12 @@ class VbiSlave(Fmi2Slave):
         self._flags[_DIRTY] = 1
         self._flags[_EPOCH] += 1
         return self._error is None
+
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: str | None = None,
+            debug: Any = None) -> None:  # fmt: skip
+        if status in (Fmi2Status.error, Fmi2Status.fatal):
+            self.errors_logged[0] += 1
+        super().log(msg, status, category, debug)
 
     def fail(self, message: str) -> None:
         """Stop this FMU with ``message`` (logged as an FMI error); use inside the hooks."""

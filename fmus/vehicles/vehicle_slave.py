@@ -78,7 +78,10 @@ class VehicleSlave(VbiSlave):
         self._in = np.zeros(3 + 6 * n)
         for k, (name, (unit, text)) in enumerate(MOTION_INPUTS.items()):
             self.add_scalar(name, "input", 0.0, text, unit, storage=self._in[k : k + 1])
-        self.add_scalar("active", "input", False, "On the road (else zero loads)", type_=bool)
+        # in an array of its own, as every input: the pyshim moves it with the others
+        self._active_in = np.zeros(1, dtype=bool)
+        self.add_scalar("active", "input", False, "On the road (else zero loads)", type_=bool,
+                        storage=self._active_in)  # fmt: skip
         # self.road_r, ..., self.deck_v: the arrays of n values under the wheels
         for k, (name, (unit, text)) in enumerate(SURFACE_INPUTS.items()):
             row = self._in[3 + k * n : 3 + (k + 1) * n]
@@ -110,6 +113,11 @@ class VehicleSlave(VbiSlave):
     def extra_outputs(self, inputs: VehicleInputs) -> None:
         """Write the adapter's own outputs (body acceleration, deflections) on the numpy
         path; the kernel writes them itself. Default: none."""
+
+    @property
+    def active(self) -> bool:
+        """The ``active`` input: the vehicle is on the road."""
+        return bool(self._active_in[0])
 
     # ------------------------------------------------------------------ state for rollback
     @property

@@ -105,3 +105,50 @@ def test_a_failing_step_stops_both_steps_with_the_same_error(monkeypatch):
             run(system, compiled, monkeypatch)
         errors.append(str(caught.value))
     assert errors[0] == errors[1] and "fmi2Error" in errors[0] and "t=0.003" in errors[0]
+
+
+# ----------------------------------------------------------------------------- in process
+# The in-process engine's slaves stepped from C too: the shim's direct get/set on a table the
+# engine makes, the slave's do_step through a callback (orchestrator/inprocess.py).
+
+
+def test_in_process_a_truck_crossing_steps_bit_for_bit_as_the_python_step(monkeypatch):
+    system = truck_crossing_system().system()
+    covered = ["bridge.span[*].w_mid", "vehicle1.wheel[*].Fz", "road.point[*].r"]
+    rows = {}
+    for record in (covered, ["*"]):  # recorded in C / every variable: recorded in Python
+        for compiled in (True, False):
+            with monkeypatch.context() as patch:
+                if not compiled:
+                    patch.setattr(master_module, "compiled_step", lambda *a: (None, "refused"))
+                sim = CoSimulation(system, MasterOptions(step=system.step_size, stop=4.3,
+                                                         engine="in-process"))  # fmt: skip
+                recorder = MemoryRecorder()
+                sim.run(record=record, recorder=recorder)
+            assert (sim._compiled is not None) == compiled, sim.compiled_reason
+            rows[len(record), compiled] = recorder
+        assert_same_rows(rows[len(record), True], rows[len(record), False])
+    assert np.max(np.abs(rows[len(covered), True].data["bridge.span[1].w_mid"])) > 1e-4
+
+
+def test_in_process_a_failing_step_stops_both_steps_with_the_same_error(monkeypatch):
+    from conftest import REPO_ROOT
+
+    from orchestrator.build import build_fmu
+
+    fmu = build_fmu(REPO_ROOT / "fmus/examples/Faulty.py", REPO_ROOT / "build/test-fmus").path
+    out = [Connector("x", "output", "Real")]
+    system = System("f", {"f": Component("f", str(fmu), fmu, out, {"fail_at": 0.003})}, [],
+                    0.0, 0.01, 1e-3)  # fmt: skip
+    errors, reasons = [], []
+    for compiled in (True, False):
+        with monkeypatch.context() as patch:
+            if not compiled:
+                patch.setattr(master_module, "compiled_step", lambda *a: (None, "refused"))
+            sim = CoSimulation(system, MasterOptions(step=1e-3, stop=0.01, engine="in-process"))
+            with pytest.raises(VbiError) as caught:
+                sim.run(record=["f.x"], recorder=MemoryRecorder())
+        errors.append(str(caught.value))
+        reasons.append(sim.compiled_reason)
+    assert reasons == ["", "refused"]
+    assert errors[0] == errors[1] and "failing on purpose" in errors[0] and "t=0.002" in errors[0]
