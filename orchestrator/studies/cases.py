@@ -52,9 +52,8 @@ STEP_FLEET = 5e-3  # s: the bridge's step; the vehicles sub-step at 1 ms in the 
 STEP_COUPLED = 1e-3  # s: the vehicle–bridge loop of one FMU per vehicle
 #: the master's engine of a case: the FMUs through the FMI calls, made from the compiled
 #: step, their array values moved by the pyshim in C; ``--option engine=in-process`` steps our
-#: FMUs' slaves in this process instead (Python calls), the same numbers to the bit
-#: (tests/system/test_study_real_case.py) in about 1.25 times the time
-#: (benchmarks/bench_headline.py)
+#: FMUs' slaves in this process instead, the same numbers to the bit
+#: (tests/system/test_study_real_case.py) in about the same time (benchmarks/bench_headline.py)
 ENGINE = "fmi"
 HISTORY_POINTS = 400
 PATH_ASSUMPTIONS = {
