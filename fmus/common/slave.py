@@ -5,7 +5,9 @@ It owns what the component adapters should not each write again:
 - declaring a variable with causality, unit, description and ``initial`` in one call
   (pythonfmu 0.7 has no units: ``to_xml`` adds the ``unit`` attributes and UnitDefinitions);
 - arrays of variables (``wheel[1].Fz`` ... ``wheel[n].Fz``) backed by one numpy array each,
-  with batch ``get_real``/``set_real`` that touch numpy, not one Python getter per variable;
+  with batch ``get_real``/``set_real`` that touch numpy, not one Python getter per variable,
+  and a table of where they live for the pyshim, which then moves them in C
+  (fmus/common/direct_io.py);
 - the output dependencies written into ModelStructure, so a master can tell a direct
   feed-through output (depends on inputs now) from one that only changes in ``do_step``;
 - structural parameters (number of wheels, slots, points) read from

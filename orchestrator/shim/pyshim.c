@@ -225,7 +225,8 @@ static int direct_ready(const int64_t *t, const fmi2ValueReference vr[], size_t 
     int64_t *const *lazy = (int64_t *const *)(intptr_t)t[T_LAZY];
     int stale = flags[F_DIRTY] && t[T_FEEDTHROUGH];
     size_t i;
-    for (i = 0; i < n && !stale; i++) stale = lazy[vr[i]] != NULL && *lazy[vr[i]] != flags[F_EPOCH];
+    for (i = 0; i < n && !stale; i++)
+        stale = lazy[vr[i]] != NULL && *lazy[vr[i]] != flags[F_EPOCH];
     if (stale) return ((hook *)(intptr_t)t[T_READY])() == 0;
     flags[F_DIRTY] = 0; /* no feed-through to update: as the slave's Python get does */
     return 1;
