@@ -45,8 +45,6 @@ from orchestrator.fmu import (
 _NEEDED = ("get_into", "set_from", "_get_fmu_state", "_set_fmu_state")
 _CLASS = re.compile(r"^class (\w+)\(", re.MULTILINE)
 _CONVERT = {"Real": float, "Integer": int, "Boolean": _to_bool, "String": str}
-_KIND = {"Real": direct_io.KIND_REAL, "Integer": direct_io.KIND_INTEGER,
-         "Boolean": direct_io.KIND_BOOLEAN}  # fmt: skip
 #: fmi2DoStep's signature, for the slave's do_step called from C
 _DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                             ctypes.c_int)  # fmt: skip
@@ -156,7 +154,7 @@ class InProcessInstance:
         if self._direct is None or self.errors_logged is None:
             return f"instance '{self.name}': its slave has no direct get/set table"
         for batch in batches:
-            if not self._direct.covers(list(batch.key), _KIND[batch.type]):
+            if not self._direct.covers(list(batch.key), batch.type):
                 return f"instance '{self.name}': a {batch.type} batch lies outside its table"
         try:
             _shim()

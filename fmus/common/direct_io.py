@@ -43,6 +43,7 @@ KIND_NONE, KIND_REAL, KIND_INTEGER, KIND_BOOLEAN = 0, 1, 2, 3
 _KIND_OF_STORAGE = {np.dtype(float): KIND_REAL, np.dtype(np.int64): KIND_INTEGER,
                     np.dtype(bool): KIND_BOOLEAN}  # fmt: skip
 _KIND_OF_VARIABLE = {Real: KIND_REAL, Integer: KIND_INTEGER, Boolean: KIND_BOOLEAN}
+_KIND_OF_TYPE = {"Real": KIND_REAL, "Integer": KIND_INTEGER, "Boolean": KIND_BOOLEAN}
 _HOOK = ctypes.CFUNCTYPE(ctypes.c_int)
 
 
@@ -111,9 +112,10 @@ class DirectIo:
         t[INPUTS_SET] = 0 if inputs_set is None else ctypes.cast(inputs_set, ctypes.c_void_p).value
         t[ENABLED] = 1
 
-    def covers(self, vrs: list[int], kind: int) -> bool:
-        """Whether the shim moves a get or set of ``vrs`` of ``kind`` itself (no pythonfmu)."""
-        kinds = self.kind
+    def covers(self, vrs: list[int], fmi_type: str) -> bool:
+        """Whether the shim moves a get or set of ``vrs`` of ``fmi_type`` ("Real", ...)
+        itself (no pythonfmu)."""
+        kind, kinds = _KIND_OF_TYPE.get(fmi_type, -1), self.kind
         return bool(self.table[ENABLED]) and all(vr < kinds.size and kinds[vr] == kind
                                                  for vr in vrs)  # fmt: skip
 

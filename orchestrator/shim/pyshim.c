@@ -195,6 +195,11 @@ enum { KIND_NONE, KIND_REAL, KIND_INTEGER, KIND_BOOLEAN };
 enum { F_DIRTY, F_EPOCH };
 typedef int hook(void);
 
+/* pythonfmu's instance behind what the host holds. */
+static fmi2Component real_of(fmi2Component c) {
+    return c != NULL ? ((instance *)c)->real : NULL;
+}
+
 /* The instance pythonfmu is creating on this thread: its slave registers into it. */
 static __thread instance *instantiating = NULL;
 
@@ -248,7 +253,7 @@ static fmi2Status direct_inputs_set(const int64_t *t) {
         static name##TYPE *f = NULL;                                    \
         if (f == NULL) f = (name##TYPE *)target(#name);                 \
         if (f == NULL) return fmi2Error;                                \
-        if (c != NULL) c = ((instance *)c)->real;                       \
+        c = real_of(c);                                                 \
         return f args;                                                  \
     }
 
@@ -267,7 +272,7 @@ static fmi2Status direct_inputs_set(const int64_t *t) {
         }                                                                                     \
         if (f == NULL) f = (name##TYPE *)target(#name);                                       \
         if (f == NULL) return fmi2Error;                                                      \
-        return f(c ? ((instance *)c)->real : c, vr, n, v);                                    \
+        return f(real_of(c), vr, n, v);                                                       \
     }
 #define DIRECT_SET(name, type, kind, write)                                                   \
     fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t n, const type v[]) \
@@ -282,7 +287,7 @@ static fmi2Status direct_inputs_set(const int64_t *t) {
         }                                                                                     \
         if (f == NULL) f = (name##TYPE *)target(#name);                                       \
         if (f == NULL) return fmi2Error;                                                      \
-        return f(c ? ((instance *)c)->real : c, vr, n, v);                                    \
+        return f(real_of(c), vr, n, v);                                                       \
     }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -333,7 +338,7 @@ void fmi2FreeInstance(fmi2Component c) {
     if (c == NULL) return;
     if (f == NULL) f = (fmi2FreeInstanceTYPE *)target("fmi2FreeInstance");
     ((instance *)c)->table = NULL;
-    if (f) f(((instance *)c)->real); /* frees the slave, and its table with it */
+    if (f) f(real_of(c)); /* frees the slave, and its table with it */
     free(c);
 }
 
@@ -355,7 +360,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
     if (f == NULL || c == NULL) return fmi2Error;
     ((instance *)c)->table = NULL;
     instantiating = (instance *)c;
-    status = f(((instance *)c)->real);
+    status = f(real_of(c));
     instantiating = outer;
     return status;
 }
